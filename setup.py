@@ -1,0 +1,46 @@
+"""One tree, two ways in: `pip install .` for users without ROS, `colcon build` (ament_python) for ROS users."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "avatarpose_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description="AvatarPose: multi-view multi-person 3D pose refinement with implicit avatars, for ROS 2",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    packages=find_packages(include=["avatarpose_core", "avatarpose_core.*", "avatarpose_ros", "avatarpose_ros.*"]),
+    package_data={"avatarpose_core": ["body/data/*.npz", "body/data/NOTICE*", "avatar/csrc/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*")),
+        (f"share/{PACKAGE}/config", glob("config/*")),
+        ("share/avatarpose_msgs/msg", glob("msg_defs/avatarpose_msgs/msg/*.msg")),
+    ],
+    install_requires=[
+        "numpy>=1.24",
+        "scipy>=1.10",
+        "torch>=2.1",
+        "opencv-python-headless>=4.8",
+        "smplx>=0.1.28",
+        "trimesh>=4.0",
+        "rosbags>=0.11,<0.12",
+        "mcap>=1.1",
+        "mcap-ros2-support>=0.5",
+        "pyyaml>=6",
+        "tqdm>=4.60",
+    ],
+    extras_require={
+        "dds": ["cyclonedds==11.0.1"],
+        "test": ["pytest>=7", "colcon-core", "colcon-ros", "colcon-python-setup-py", "cyclonedds==11.0.1"],
+    },
+    entry_points={
+        "console_scripts": [
+            "refiner = avatarpose_ros.cli:main",
+        ],
+    },
+    zip_safe=True,
+)
