@@ -38,6 +38,16 @@ def distort_normalized(xy: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return np.stack([xd, yd], axis=1)
 
 
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation closest to a (3, 3) near-rotation (SVD projection onto SO(3)).
+
+    Calibration files store R rounded to a few digits; projecting it makes `center`, `rays` and pose
+    round trips (world_T_cam <-> R, t) exact.
+    """
+    U, _, Vt = np.linalg.svd(R)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+
+
 def _as_points(X: np.ndarray, dim: int, what: str) -> np.ndarray:
     X = np.asarray(X, dtype=np.float64)
     if X.ndim == 1 and X.shape[0] == dim:
@@ -55,7 +65,8 @@ class Camera:
         name: camera name, e.g. "cam0" (used in every error message).
         K: (3, 3) intrinsics [[fx, s, cx], [0, fy, cy], [0, 0, 1]].
         dist: (5,) distortion k1 k2 p1 p2 k3 (OpenCV plumb_bob); zeros for none.
-        R: (3, 3) rotation world -> camera.
+        R: (3, 3) rotation world -> camera (within ORTHONORMAL_TOLERANCE of one; stored as the nearest
+            exact rotation).
         t: (3,) translation world -> camera, metres.
         width, height: image size in pixels.
     """
@@ -100,6 +111,7 @@ class Camera:
         err = max(np.abs(R @ R.T - np.eye(3)).max(), abs(np.linalg.det(R) - 1.0))
         if err > ORTHONORMAL_TOLERANCE:
             raise fail(f"R is not a rotation (orthonormality/determinant error {err:.3g})")
+        R = nearest_rotation(R)
         t = array(self.t, (3,), "t")
         for label in ("width", "height"):
             value = getattr(self, label)
