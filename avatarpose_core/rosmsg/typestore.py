@@ -1,0 +1,101 @@
+"""The rosbags typestore of a ROS 2 distro with our avatarpose_msgs types registered at run time.
+
+The .msg files in `msg_defs/avatarpose_msgs/msg` are the only definition of our message layouts: they are
+parsed here with rosbags' `get_types_from_msg`, so a field added to a .msg file is serialised everywhere
+without any generated code to regenerate.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from functools import lru_cache
+from pathlib import Path
+
+from rosbags.typesys import Stores, get_types_from_msg
+from rosbags.typesys import get_typestore as _rosbags_typestore
+from rosbags.typesys.store import Typestore
+
+from .errors import RosMsgError
+
+log = logging.getLogger(__name__)
+
+PACKAGE = "avatarpose_msgs"
+MESSAGE_NAMES = ("SMPLPerson", "SMPLPersonArray", "PersonKeypoints2D", "PersonKeypoints2DArray")
+
+SMPL_PERSON = f"{PACKAGE}/msg/SMPLPerson"
+SMPL_PERSON_ARRAY = f"{PACKAGE}/msg/SMPLPersonArray"
+PERSON_KEYPOINTS_2D = f"{PACKAGE}/msg/PersonKeypoints2D"
+PERSON_KEYPOINTS_2D_ARRAY = f"{PACKAGE}/msg/PersonKeypoints2DArray"
+
+DISTROS = {
+    "humble": Stores.ROS2_HUMBLE,
+    "iron": Stores.ROS2_IRON,
+    "jazzy": Stores.ROS2_JAZZY,
+    "kilted": Stores.ROS2_KILTED,
+}
+
+_SOURCE_TREE_MSG_DIR = Path(__file__).resolve().parents[2] / "msg_defs" / PACKAGE / "msg"
+
+
+def msg_search_path() -> list[Path]:
+    """Directories that may hold our .msg files, in the order they are tried.
+
+    An installed ROS package wins (AMENT_PREFIX_PATH entries' share/avatarpose_msgs/msg), then the copy
+    `pip install` puts under sys.prefix, then the source tree this module lives in.
+    """
+    ament = [Path(p) / "share" / PACKAGE / "msg" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return [*ament, Path(sys.prefix) / "share" / PACKAGE / "msg", _SOURCE_TREE_MSG_DIR]
+
+
+def find_msg_dir() -> Path:
+    """The first directory of `msg_search_path()` that holds all our .msg files.
+
+    Raises:
+        RosMsgError: none does; the message lists every place searched.
+    """
+    searched = msg_search_path()
+    for candidate in searched:
+        if all((candidate / f"{name}.msg").is_file() for name in MESSAGE_NAMES):
+            return candidate
+    wanted = ", ".join(f"{n}.msg" for n in MESSAGE_NAMES)
+    places = "\n  ".join(str(p) for p in searched)
+    raise RosMsgError(f"{PACKAGE} message definitions ({wanted}) not found; searched:\n  {places}")
+
+
+def read_msg_types(msg_dir: Path) -> dict:
+    """Parse our .msg files in `msg_dir` into rosbags field definitions (a Typesdict).
+
+    Raises:
+        RosMsgError: a file is missing or does not parse; names the file.
+    """
+    types: dict = {}
+    for name in MESSAGE_NAMES:
+        path = msg_dir / f"{name}.msg"
+        try:
+            text = path.read_text(encoding="utf-8")
+            types.update(get_types_from_msg(text, f"{PACKAGE}/msg/{name}"))
+        except OSError as exc:
+            raise RosMsgError(f"cannot read message definition {path}: {exc}") from exc
+        except Exception as exc:  # rosbags raises TypesysError or parser errors
+            raise RosMsgError(f"message definition {path} does not parse: {exc}") from exc
+    return types
+
+
+@lru_cache(maxsize=None)
+def get_typestore(distro: str = "humble") -> Typestore:
+    """The typestore of ROS 2 `distro` (humble, iron, jazzy, kilted) plus our types, cached per distro.
+
+    The returned store is shared: register further types in a copy of your own, not in it.
+
+    Raises:
+        RosMsgError: unknown distro, or our .msg files not found / not parsable.
+    """
+    if distro not in DISTROS:
+        raise RosMsgError(f"unknown ROS 2 distro {distro!r}; choose one of {', '.join(DISTROS)}")
+    store = _rosbags_typestore(DISTROS[distro])
+    msg_dir = find_msg_dir()
+    store.register(read_msg_types(msg_dir))
+    log.debug("typestore %s: registered %s types from %s", distro, PACKAGE, msg_dir)
+    return store
