@@ -1,0 +1,173 @@
+"""Per-frame multi-person 3D reconstruction with persistent track ids.
+
+`MultiPersonTracker.step` runs one frame: tracks claim detections (association.claim_by_anchors), are
+triangulated, claim again from their fresh 3D skeleton, then the remaining detections are clustered into new
+people; a new cluster that lands on an existing person is merged into it rather than starting a track.
+Joints a track cannot triangulate this frame keep its last estimate for up to `hold_frames` frames.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avatarpose_core.init.association import (
+    AssociationConfig, Cluster, ViewGeometry, claim_by_anchors, cluster_free_people)
+from avatarpose_core.init.triangulation import TriangulationConfig, triangulate_robust
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Track life cycle and plausibility settings."""
+    association: AssociationConfig = field(default_factory=AssociationConfig)
+    triangulation: TriangulationConfig = field(default_factory=TriangulationConfig)
+    max_missed: int = 10             # frames a track survives without being triangulated
+    hold_frames: int = 5             # frames a missing joint keeps its last estimate
+    min_joints: int = 6              # triangulated joints a person needs to count as seen
+    duplicate_distance: float = 0.20 # a new cluster this close (mean joint distance, m) to a track joins it
+    max_people: int | None = None    # keep at most this many people per frame (the best supported)
+
+
+@dataclass
+class Track:
+    """A tracked person: `joints (J, 3)` latest estimate, `age (J,)` frames since each joint was measured."""
+    track_id: int
+    joints: np.ndarray
+    age: np.ndarray
+    last_frame: int
+    hits: int = 1
+
+    def anchor(self) -> np.ndarray:
+        """(J, 3) skeleton used to claim detections in the next frame (held joints included)."""
+        return self.joints
+
+
+@dataclass
+class PersonEstimate:
+    """One person in one frame: `joints (J, 3)` (NaN if unknown), `support (J,)` summed inlier confidence,
+    `num_views` views that contributed, `confidence` in [0, 1]."""
+    track_id: int
+    joints: np.ndarray
+    support: np.ndarray
+    num_views: int
+    confidence: float
+
+
+class MultiPersonTracker:
+    """Association + robust triangulation + tracking over a stream of frames with fixed cameras."""
+
+    def __init__(self, geometry: ViewGeometry, num_joints: int, config: TrackerConfig = TrackerConfig()):
+        self.geometry = geometry
+        self.num_joints = num_joints
+        self.config = config
+        self.tracks: list[Track] = []
+        self._next_id = 0
+
+    def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray]):
+        V, J = len(views), self.num_joints
+        uv = np.full((len(clusters), J, V, 2), np.nan)
+        w = np.zeros((len(clusters), J, V))
+        for c, cluster in enumerate(clusters):
+            for v, p in cluster.members.items():
+                uv[c, :, v] = views[v][p, :, :2]
+                w[c, :, v] = views[v][p, :, 2]
+        tri = triangulate_robust(self.geometry.P, self.geometry.focal, uv.reshape(-1, V, 2), w.reshape(-1, V),
+                                 self.config.triangulation)
+        return (tri.points.reshape(len(clusters), J, 3), tri.support.reshape(len(clusters), J),
+                tri.inliers.reshape(len(clusters), J, V))
+
+    def step(self, frame: int, views: list[np.ndarray]) -> list[PersonEstimate]:
+        """Process one frame.
+
+        Args:
+            frame: frame index (increasing); views: per camera of the geometry, (P_v, J, 3) rows
+                (u, v, score) of undistorted pixels, score 0 for missing joints.
+        Returns:
+            the people seen or held this frame, with persistent track ids.
+        """
+        cfg = self.config
+        taken = [np.zeros(len(p), dtype=bool) for p in views]
+        clusters = [Cluster(track=t) for t in range(len(self.tracks))]
+        if self.tracks:
+            anchors = np.stack([t.anchor() for t in self.tracks])
+            claim_by_anchors(self.geometry, views, anchors, taken, clusters, cfg.association,
+                             np.arange(len(self.tracks)))
+            X, _, _ = self._triangulate(clusters, views)
+            fresh = np.where(np.isfinite(X), X, anchors)
+            claim_by_anchors(self.geometry, views, fresh, taken, clusters, cfg.association,
+                             np.arange(len(self.tracks)))
+            for c in clusters:                    # a track seen by one view cannot be triangulated
+                if len(c.members) == 1:
+                    (v, p), = c.members.items()
+                    taken[v][p] = False
+                    c.members.clear()
+        new = cluster_free_people(self.geometry, views, taken, cfg.association)
+        everyone = clusters + new
+        if not everyone:
+            X = np.zeros((0, self.num_joints, 3))
+            support = np.zeros((0, self.num_joints))
+        else:
+            X, support, _ = self._triangulate(everyone, views)
+        seen = np.isfinite(X).all(-1).sum(-1) >= cfg.min_joints
+        n_tracks = len(clusters)
+        # new clusters that land on a tracked person join it (its claims missed some views)
+        for k in range(n_tracks, len(everyone)):
+            if not seen[k]:
+                continue
+            best, best_d = -1, cfg.duplicate_distance
+            for t in range(n_tracks):
+                ref = X[t] if seen[t] else self.tracks[t].joints
+                both = np.isfinite(ref).all(-1) & np.isfinite(X[k]).all(-1)
+                if both.sum() >= cfg.min_joints:
+                    d = float(np.linalg.norm(ref[both] - X[k][both], axis=-1).mean())
+                    if d < best_d:
+                        best, best_d = t, d
+            if best >= 0:
+                if not set(everyone[best].members) & set(everyone[k].members):
+                    everyone[best].members.update(everyone[k].members)
+                    Xm, sm, _ = self._triangulate([everyone[best]], views)
+                    X[best], support[best] = Xm[0], sm[0]
+                elif not seen[best]:
+                    everyone[best].members = dict(everyone[k].members)
+                    X[best], support[best] = X[k], support[k]
+                seen[best] = np.isfinite(X[best]).all(-1).sum() >= cfg.min_joints
+                seen[k] = False
+        out: list[PersonEstimate] = []
+        survivors: list[Track] = []
+        for t, track in enumerate(self.tracks):
+            if seen[t]:
+                self._update(track, frame, X[t])
+            if frame - track.last_frame <= cfg.max_missed:
+                survivors.append(track)
+                if seen[t]:
+                    out.append(self._estimate(track, support[t], everyone[t]))
+        for k in range(n_tracks, len(everyone)):
+            if seen[k]:
+                track = Track(self._next_id, X[k].copy(), np.where(np.isfinite(X[k]).all(-1), 0, 10 ** 6),
+                              frame)
+                self._next_id += 1
+                survivors.append(track)
+                out.append(self._estimate(track, support[k], everyone[k]))
+                log.debug("frame %d: new track %d from views %s", frame, track.track_id, everyone[k].members)
+        self.tracks = survivors
+        if cfg.max_people is not None and len(out) > cfg.max_people:
+            out = sorted(out, key=lambda e: -e.confidence)[:cfg.max_people]
+        return out
+
+    def _update(self, track: Track, frame: int, X: np.ndarray) -> None:
+        measured = np.isfinite(X).all(-1)
+        gap = frame - track.last_frame
+        track.age = np.where(measured, 0, track.age + gap)
+        held = ~measured & (track.age <= self.config.hold_frames)
+        track.joints = np.where(measured[:, None], X, np.where(held[:, None], track.joints, np.nan))
+        track.last_frame = frame
+        track.hits += 1
+
+    def _estimate(self, track: Track, support: np.ndarray, cluster: Cluster) -> PersonEstimate:
+        measured = np.isfinite(track.joints).all(-1)
+        conf = float(np.clip(np.nan_to_num(support).sum() / max(len(support), 1) / 2.0, 0.0, 1.0))
+        return PersonEstimate(track.track_id, track.joints.copy(), np.nan_to_num(support) * measured,
+                              len(cluster.members), conf)

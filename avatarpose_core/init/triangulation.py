@@ -1,0 +1,120 @@
+"""Confidence-weighted, outlier-robust multi-view triangulation of many points at once (numpy).
+
+All functions take undistorted pixel coordinates (`Camera.undistort_points`) and the cameras' undistorted
+projection matrices. Outlier views are rejected per point by exhaustive RANSAC over view pairs (with five
+views, ten hypotheses): the pair whose triangulation has the largest confidence-weighted inlier set wins,
+and the point is re-triangulated from its inliers. Distances are judged in metres at the point's depth
+(pixel error x depth / focal length), so one threshold suits every camera and resolution.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+
+def triangulate_dlt(P: np.ndarray, uv: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Weighted linear (DLT) triangulation.
+
+    Args:
+        P: (..., V, 3, 4) projection matrices (broadcast against the points).
+        uv: (..., V, 2) undistorted pixels; w: (..., V) weights, 0 drops a view.
+    Returns:
+        (..., 3) points; NaN where fewer than two views have weight.
+    """
+    uv = np.nan_to_num(uv)
+    rows = np.stack([uv[..., 0:1] * P[..., 2, :] - P[..., 0, :],
+                     uv[..., 1:2] * P[..., 2, :] - P[..., 1, :]], axis=-2)          # (..., V, 2, 4)
+    rows = rows / np.maximum(np.linalg.norm(rows, axis=-1, keepdims=True), 1e-12)
+    A = (rows * w[..., None, None]).reshape(*rows.shape[:-3], -1, 4)                   # (..., 2V, 4)
+    _, _, vh = np.linalg.svd(A)
+    Xh = vh[..., -1, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        X = Xh[..., :3] / Xh[..., 3:4]
+    enough = (w > 0).sum(-1) >= 2
+    return np.where(enough[..., None] & np.isfinite(X), X, np.nan)
+
+
+def project(P: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project points X (..., 3) with P (V, 3, 4): pixels (..., V, 2) and depths (..., V)."""
+    Xh = np.concatenate([X, np.ones_like(X[..., :1])], axis=-1)
+    x = np.einsum("vij,...j->...vi", P, Xh)
+    depth = x[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return x[..., :2] / depth[..., None], depth
+
+
+@dataclass(frozen=True)
+class TriangulationConfig:
+    """Robust triangulation settings."""
+    inlier_threshold: float = 0.06   # metres at the point's depth
+    min_weight: float = 0.05         # detections below this confidence are ignored
+
+
+@dataclass
+class Triangulation:
+    """Result for N points: `points (N, 3)` (NaN if not triangulable), `inliers (N, V)` bool,
+    `error (N,)` mean inlier reprojection error in metres, `support (N,)` summed inlier weight."""
+    points: np.ndarray
+    inliers: np.ndarray
+    error: np.ndarray
+    support: np.ndarray
+
+
+def metric_reprojection_error(P: np.ndarray, focal: np.ndarray, X: np.ndarray, uv: np.ndarray
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    """(..., V) pixel error times depth / focal (metres), and (..., V) depth; X (..., 3), uv (..., V, 2)."""
+    proj, depth = project(P, X)
+    err = np.linalg.norm(proj - uv, axis=-1) * np.abs(depth) / focal
+    return err, depth
+
+
+def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.ndarray,
+                       config: TriangulationConfig = TriangulationConfig()) -> Triangulation:
+    """RANSAC over view pairs, then weighted DLT on the inliers.
+
+    Args:
+        P: (V, 3, 4) undistorted projection matrices; focal: (V,) mean focal lengths in pixels.
+        uv: (N, V, 2) undistorted pixels (NaN where unseen); w: (N, V) confidences.
+    """
+    N, V = w.shape
+    w = np.where(np.isfinite(uv).all(-1) & (w >= config.min_weight), w, 0.0)
+    valid = w > 0
+    pairs = np.array(list(combinations(range(V), 2)), dtype=np.int64) if V >= 2 else np.zeros((0, 2), int)
+    if len(pairs) == 0 or N == 0:
+        return Triangulation(np.full((N, 3), np.nan), np.zeros((N, V), bool), np.full(N, np.nan), np.zeros(N))
+    # hypotheses: (N, C, 3)
+    wp = w[:, pairs]                                                     # (N, C, 2)
+    Xc = triangulate_dlt(P[pairs], uv[:, pairs], wp)
+    err, depth = metric_reprojection_error(P, focal, Xc, uv[:, None])    # (N, C, V)
+    inl = valid[:, None] & (err < config.inlier_threshold) & (depth > 0)
+    score = np.where(inl, w[:, None], 0.0).sum(-1)
+    score = np.where(np.isfinite(Xc).all(-1), score, -1.0)
+    best = np.argmax(score, axis=1)
+    rows = np.arange(N)
+    inliers = inl[rows, best] & (score[rows, best] > 0)[:, None]
+    X = triangulate_dlt(P, uv, np.where(inliers, w, 0.0))
+    err_f, depth_f = metric_reprojection_error(P, focal, X, uv)
+    # the refit may move a point off an inlier; keep the set consistent with the final point
+    inliers &= (err_f < 1.5 * config.inlier_threshold) & (depth_f > 0)
+    X = np.where((inliers.sum(-1) >= 2)[:, None], X, np.nan)
+    with np.errstate(invalid="ignore"):
+        mean_err = np.where(inliers, err_f, 0.0).sum(-1) / np.maximum(inliers.sum(-1), 1)
+    return Triangulation(points=X, inliers=inliers, error=np.where(inliers.any(-1), mean_err, np.nan),
+                         support=np.where(inliers, w, 0.0).sum(-1))
+
+
+def ray_distances(origins_a: np.ndarray, dirs_a: np.ndarray, origins_b: np.ndarray, dirs_b: np.ndarray
+                  ) -> np.ndarray:
+    """Closest distance between rays (..., 3) a and b (unit directions); inf when the closest points lie
+    behind either camera, so that mismatched joints never look consistent."""
+    w0 = origins_a - origins_b
+    b = np.sum(dirs_a * dirs_b, -1)
+    d = np.sum(dirs_a * w0, -1)
+    e = np.sum(dirs_b * w0, -1)
+    denom = np.maximum(1.0 - b * b, 1e-9)
+    s = (b * e - d) / denom
+    t = (e - b * d) / denom
+    gap = np.linalg.norm(w0 + s[..., None] * dirs_a - t[..., None] * dirs_b, axis=-1)
+    return np.where((s > 0) & (t > 0), gap, np.inf)
