@@ -1,0 +1,146 @@
+"""Multiresolution hash encoding (Instant-NGP) of canonical-space points, with swappable backends.
+
+``HashGridEncoding(HashGridConfig(...))(x)`` maps (N, 3) points in [0, 1]^3 to (N, levels * features)
+float32 features, differentiable w.r.t. the table and w.r.t. x (the deformer's pose gradients flow
+through x). Points outside [0, 1]^3 are clamped to the unit cube: they read the boundary's features and
+get zero gradient w.r.t. x (as ``torch.clamp``). Indexing conventions are in ``hash_kernels.py``.
+
+Backends, numerically interchangeable (tests/core/avatar/test_encoding.py):
+  - ``"naive"``: per-level, per-corner gathers with autograd; the reference, slow backward.
+  - ``"torch"``: one vectorised gather and a hand-written backward (``index_add_``); runs on CUDA.
+  - ``"cpp"``: fused OpenMP C++ kernels for CPU tensors, built once per machine at first use.
+  - ``"auto"``: ``"cpp"`` for CPU tensors when the extension builds, else ``"torch"``.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import torch
+
+from .hash_kernels import GridLayout, make_grid_layout
+from .hash_kernels_cpp import cpp_extension_available, encode_cpp
+from .hash_kernels_torch import encode_naive, encode_torch
+
+logger = logging.getLogger(__name__)
+
+BACKENDS = ("auto", "naive", "cpp", "torch")
+
+
+@dataclass(frozen=True)
+class HashGridConfig:
+    """Sizes of a hash grid. Defaults are Instant-NGP's (``release()``); see ``cpu()`` for 2 cores.
+
+    Attributes:
+        levels: number of resolution levels L.
+        features_per_level: features F stored per table row.
+        log2_hashmap_size: rows of a hashed level, as a power of two.
+        base_resolution: cells per axis of the coarsest level.
+        per_level_scale: resolution growth factor between levels.
+        init_scale: table entries start uniform in [-init_scale, init_scale] (Instant-NGP: 1e-4).
+        backend: one of ``BACKENDS``.
+    """
+
+    levels: int = 16
+    features_per_level: int = 2
+    log2_hashmap_size: int = 19
+    base_resolution: int = 16
+    per_level_scale: float = 1.5
+    init_scale: float = 1e-4
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"HashGridConfig.backend must be one of {BACKENDS}, got {self.backend!r}")
+        if not 1 <= self.levels <= 64:
+            raise ValueError(f"HashGridConfig.levels must be in [1, 64], got {self.levels}")
+        if not 1 <= self.features_per_level <= 64:
+            raise ValueError(f"HashGridConfig.features_per_level must be in [1, 64], got {self.features_per_level}")
+        if not 4 <= self.log2_hashmap_size <= 30:
+            raise ValueError(f"HashGridConfig.log2_hashmap_size must be in [4, 30], got {self.log2_hashmap_size}")
+        if self.base_resolution < 1:
+            raise ValueError(f"HashGridConfig.base_resolution must be >= 1, got {self.base_resolution}")
+        if not self.per_level_scale >= 1.0:
+            raise ValueError(f"HashGridConfig.per_level_scale must be >= 1, got {self.per_level_scale}")
+        if not self.init_scale >= 0.0:
+            raise ValueError(f"HashGridConfig.init_scale must be >= 0, got {self.init_scale}")
+
+    @classmethod
+    def release(cls, **overrides) -> HashGridConfig:
+        """Instant-NGP's sizes: 16 levels x 2 features, 2^19 rows, resolutions 16 .. 16 * 1.5^15."""
+        return cls(**overrides)
+
+    @property
+    def output_dim(self) -> int:
+        return self.levels * self.features_per_level
+
+
+class HashGridEncoding(torch.nn.Module):
+    """Trainable hash-grid features of points in the unit cube.
+
+    The table is one ``(rows, features_per_level)`` parameter holding all levels (``self.layout`` says
+    where each level starts). ``forward(x (..., 3)) -> (..., levels * features_per_level)``.
+    """
+
+    def __init__(self, config: HashGridConfig | None = None, *, generator: torch.Generator | None = None):
+        super().__init__()
+        self.config = config if config is not None else HashGridConfig()
+        c = self.config
+        self.layout: GridLayout = make_grid_layout(
+            c.levels, c.features_per_level, c.log2_hashmap_size, c.base_resolution, c.per_level_scale
+        )
+        table = torch.empty(self.layout.rows, c.features_per_level, dtype=torch.float32)
+        table.uniform_(-c.init_scale, c.init_scale, generator=generator)
+        self.table = torch.nn.Parameter(table)
+
+    @property
+    def output_dim(self) -> int:
+        return self.config.output_dim
+
+    def backend_for(self, device: torch.device) -> str:
+        """The backend that ``forward`` uses for points on ``device`` (resolves ``"auto"``)."""
+        backend = self.config.backend
+        if backend in ("naive", "torch"):
+            return backend
+        cpu_float = device.type == "cpu" and self.table.dtype in (torch.float32, torch.float64)
+        if backend == "cpp":
+            if not cpu_float:
+                raise ValueError(f"HashGridConfig.backend='cpp' runs on CPU float32/float64 tensors only, "
+                                 f"got {self.table.dtype} on {device}")
+            return "cpp"
+        if cpu_float and cpp_extension_available():
+            return "cpp"
+        return "torch"  # off CPU, or the C++ build failed (the loader logged why)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Encode points.
+
+        Args:
+            x: (..., 3) points in [0, 1]^3 (clamped), on the table's device.
+        Returns:
+            (..., levels * features_per_level) features in the table's dtype.
+        """
+        if x.shape[-1:] != (3,):
+            raise ValueError(f"HashGridEncoding expects points of shape (..., 3), got {tuple(x.shape)}")
+        if x.device != self.table.device:
+            raise ValueError(f"HashGridEncoding: points on {x.device}, table on {self.table.device}")
+        flat = x.reshape(-1, 3).to(self.table.dtype)
+        if torch.isnan(flat).any():
+            raise ValueError(f"HashGridEncoding: {int(torch.isnan(flat).any(dim=1).sum())} of {flat.shape[0]} "
+                             "points are NaN")
+        backend = self.backend_for(flat.device)
+        if backend == "naive":
+            out = encode_naive(flat, self.table, self.layout)
+        elif backend == "torch":
+            out = encode_torch(flat, self.table, self.layout)
+        else:
+            out = encode_cpp(flat, self.table, self.layout)
+        return out.reshape(*x.shape[:-1], self.output_dim)
+
+    def extra_repr(self) -> str:
+        c = self.config
+        return (
+            f"levels={c.levels}, features={c.features_per_level}, log2_T={c.log2_hashmap_size}, "
+            f"resolutions={self.layout.resolutions[0]}..{self.layout.resolutions[-1]}, "
+            f"dense_levels={self.layout.hashed.count(False)}, backend={c.backend}"
+        )

@@ -1,0 +1,140 @@
+"""Hash-grid encoding in plain PyTorch: the naive reference and a vectorised fast path.
+
+``encode_naive`` is the textbook formulation (per level, per corner gathers, autograd backward); it is
+the reference the other backends are tested against, and the baseline of ``bench/hashgrid.py``.
+``encode_torch`` does all levels and corners in one gather with a hand-written backward
+(``index_add_`` into the table, analytic d(out)/dx); it is what runs on CUDA and the CPU fallback when
+the C++ extension cannot be built. Both follow the conventions of ``hash_kernels.py``.
+"""
+from __future__ import annotations
+
+import functools
+
+import torch
+
+from .hash_kernels import HASH_PRIMES, GridLayout, corner_bits
+
+
+def encode_naive(x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> torch.Tensor:
+    """Reference encoding, differentiable through autograd w.r.t. ``x`` and ``table``.
+
+    Args:
+        x: (N, 3) points, clamped to [0, 1]^3 (zero gradient outside).
+        table: (rows, F) features of all levels, rows = layout.rows.
+    Returns:
+        (N, L * F) features, level-major.
+    """
+    x = x.clamp(0.0, 1.0)
+    bits = corner_bits(x.device)
+    mask = layout.hashmap_size - 1
+    outs = []
+    for level, res in enumerate(layout.resolutions):
+        pos = x * res
+        cell = torch.floor(pos).clamp(max=res - 1)  # float, no gradient
+        frac = pos - cell
+        cell = cell.long()
+        level_table = table.narrow(0, layout.offsets[level], layout.level_rows(level))
+        out = torch.zeros(x.shape[0], layout.features, dtype=table.dtype, device=x.device)
+        for corner in range(8):
+            b = bits[corner].tolist()
+            c = cell + bits[corner]
+            if layout.hashed[level]:
+                idx = (c[:, 0] * HASH_PRIMES[0] ^ c[:, 1] * HASH_PRIMES[1] ^ c[:, 2] * HASH_PRIMES[2]) & mask
+            else:
+                idx = c[:, 0] + (res + 1) * (c[:, 1] + (res + 1) * c[:, 2])
+            w = [frac[:, d] if b[d] else 1.0 - frac[:, d] for d in range(3)]
+            out = out + (w[0] * w[1] * w[2])[:, None] * level_table.index_select(0, idx)
+        outs.append(out)
+    return torch.cat(outs, dim=1)
+
+
+@functools.lru_cache(maxsize=32)
+def _layout_tensors(layout: GridLayout, device: torch.device, dtype: torch.dtype) -> dict[str, torch.Tensor]:
+    """Per-level constants of ``layout`` as tensors on ``device`` (cached: built once per device)."""
+    res = torch.tensor(layout.resolutions, dtype=torch.int64, device=device)
+    return {
+        "res": res,
+        "res_f": res.to(dtype),
+        "stride": res + 1,
+        "offsets": torch.tensor(layout.offsets[:-1], dtype=torch.int64, device=device),
+        "hashed": torch.tensor(layout.hashed, dtype=torch.bool, device=device),
+        "bits": corner_bits(device),
+    }
+
+
+def _corners(x: torch.Tensor, layout: GridLayout) -> tuple[torch.Tensor, torch.Tensor, dict]:
+    """Table rows and 1-D interpolation factors of the 8 corners of every level.
+
+    Args:
+        x: (N, 3) points already clamped to [0, 1]^3.
+    Returns:
+        idx: (N, L, 8) int64 table rows; w1: (N, L, 8, 3) per-axis weights (corner weight = product);
+        the layout tensors.
+    """
+    t = _layout_tensors(layout, x.device, x.dtype)
+    pos = x[:, None, :] * t["res_f"][None, :, None]  # (N, L, 3)
+    cell = torch.minimum(torch.floor(pos), (t["res_f"] - 1)[None, :, None])
+    frac = pos - cell
+    c = cell.long()[:, :, None, :] + t["bits"]  # (N, L, 8, 3)
+    stride = t["stride"][None, :, None]
+    dense = c[..., 0] + stride * (c[..., 1] + stride * c[..., 2])
+    hashed = (c[..., 0] * HASH_PRIMES[0] ^ c[..., 1] * HASH_PRIMES[1] ^ c[..., 2] * HASH_PRIMES[2]) & (
+        layout.hashmap_size - 1
+    )
+    idx = torch.where(t["hashed"][None, :, None], hashed, dense) + t["offsets"][None, :, None]
+    frac = frac[:, :, None, :]
+    w1 = torch.where(t["bits"].bool(), frac, 1.0 - frac)
+    return idx, w1, t
+
+
+def _corner_weights(w1: torch.Tensor) -> torch.Tensor:
+    """(..., 8, 3) per-axis factors -> (..., 8) trilinear weights, multiplied in axis order."""
+    return w1[..., 0] * w1[..., 1] * w1[..., 2]
+
+
+class _TorchHashGrid(torch.autograd.Function):
+    """Vectorised encoding with an explicit backward: recomputes the corners instead of storing them."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> torch.Tensor:
+        xc = x.clamp(0.0, 1.0)
+        idx, w1, _ = _corners(xc, layout)
+        out = (_corner_weights(w1)[..., None] * table[idx]).sum(dim=2)  # (N, L, F)
+        ctx.save_for_backward(x, table)
+        ctx.layout = layout
+        return out.reshape(x.shape[0], layout.levels * layout.features)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_out: torch.Tensor):
+        x, table = ctx.saved_tensors
+        layout: GridLayout = ctx.layout
+        n, f = x.shape[0], layout.features
+        g = grad_out.reshape(n, layout.levels, f)
+        idx, w1, t = _corners(x.clamp(0.0, 1.0), layout)
+        grad_table = None
+        if ctx.needs_input_grad[1]:
+            contrib = (_corner_weights(w1)[..., None] * g[:, :, None, :]).reshape(-1, f)
+            grad_table = torch.zeros_like(table).index_add_(0, idx.reshape(-1), contrib)
+        grad_x = None
+        if ctx.needs_input_grad[0]:
+            # d w_c / d f_d = sign_d(c) * product of the other two axis factors.
+            sign = (2 * t["bits"] - 1).to(x.dtype)  # (8, 3)
+            dw = sign * w1[..., [1, 2, 0]] * w1[..., [2, 0, 1]]  # (N, L, 8, 3)
+            s = (table[idx] * g[:, :, None, :]).sum(dim=-1)  # (N, L, 8)
+            grad_pos = (dw * s[..., None]).sum(dim=2)  # (N, L, 3)
+            grad_x = (grad_pos * t["res_f"][None, :, None]).sum(dim=1)
+            grad_x = grad_x * ((x >= 0.0) & (x <= 1.0)).to(x.dtype)  # clamp passes no gradient outside
+        return grad_x, grad_table, None
+
+
+def encode_torch(x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> torch.Tensor:
+    """Vectorised encoding (any device); same contract as ``encode_naive``.
+
+    Args:
+        x: (N, 3) points, clamped to [0, 1]^3 (zero gradient outside).
+        table: (rows, F), same dtype and device as ``x``.
+    Returns:
+        (N, L * F) features.
+    """
+    return _TorchHashGrid.apply(x, table, layout)
