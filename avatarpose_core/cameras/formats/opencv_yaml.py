@@ -22,8 +22,10 @@ def _open(path: Path) -> cv2.FileStorage:
         raise CalibrationError(f"{path}: calibration file not found")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file ({exc.err})") from None
+    except (cv2.error, SystemError) as exc:  # cv2 wraps parse errors in SystemError
+        cause = exc.__cause__ if isinstance(exc, SystemError) and exc.__cause__ is not None else exc
+        detail = str(cause).strip().split(" error: ")[-1]
+        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file ({detail})") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file")
     return fs
