@@ -68,7 +68,8 @@ def project_vertices(camera: Camera, vertices: np.ndarray, max_radius: float | N
         camera: the camera (its distortion is applied).
         vertices: (V, 3) world points, metres.
         max_radius: vertices whose undistorted normalised radius exceeds this are marked invalid; default
-            1.5 x the radius of the image corners (beyond it plumb_bob distortion may fold back).
+            (with distortion) 1.5 x the radius of the image corners, beyond which plumb_bob distortion may
+            fold back; no limit without distortion.
     Returns:
         uv (V, 2) float64 distorted pixels, z (V,) float64 camera depth, valid (V,) bool.
     """
@@ -76,6 +77,8 @@ def project_vertices(camera: Camera, vertices: np.ndarray, max_radius: float | N
     z = Xc[:, 2]
     safe_z = np.where(z > NEAR_PLANE, z, 1.0)
     xy = Xc[:, :2] / safe_z[:, None]
+    if max_radius is None and not camera.has_distortion:
+        max_radius = np.inf  # no folding without distortion
     if max_radius is None:
         Kinv = np.linalg.inv(camera.K)
         corners = np.array([[-0.5, -0.5, 1], [camera.width - 0.5, -0.5, 1], [-0.5, camera.height - 0.5, 1],
