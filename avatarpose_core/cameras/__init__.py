@@ -11,12 +11,14 @@ from avatarpose_core.cameras.formats import (
     read_voxelpose_calibration,
     write_opencv_calibration,
 )
+from avatarpose_core.cameras.rig import camera_ring
 
 __all__ = [
     "PANOPTIC_TO_Z_UP",
     "CalibrationError",
     "Camera",
     "camera_from_intrinsics",
+    "camera_ring",
     "camera_pose_matrix",
     "read_4da_calibration",
     "read_opencv_calibration",
