@@ -1,0 +1,126 @@
+"""Shelf benchmark of the initialisation stage: real OpenPose BODY_25 detections -> tracked 3D people.
+
+Runs on the 4D Association release of Shelf (frames 300..600, 5 views, `../shared/data/shelf_4da`):
+per-view PAF assembly, cross-view association, robust triangulation, tracking and temporal clean-up, then
+the Shelf PCP3D protocol (`avatarpose_core.metrics.shelf_pcp`). The peer's 4D Association output is scored
+with the same code in the same run. Speed is frames per second of assembly + association + triangulation +
+tracking + clean-up (file parsing excluded), with the peer's 61 frames/s (301 frames in 4.9 s) as baseline.
+
+    python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz]
+
+`--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from avatarpose_core.cameras import read_4da_calibration
+from avatarpose_core.init.association import ViewGeometry
+from avatarpose_core.init.openpose import AssemblyConfig, DetectionFrame, assemble_people, read_detections
+from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean_tracks, collect_tracks
+from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
+from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
+from avatarpose_core.metrics import group_by_frame, shelf_pcp
+
+log = logging.getLogger(__name__)
+
+DEFAULT_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "shelf_4da"
+FIRST_FRAME = 300
+PEER_FPS = 301 / 4.9
+
+
+def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
+    """(P, 25, 3) (u, v, score) of the people assembled from one view's detections (no distortion on Shelf)."""
+    people = assemble_people(frame, config)
+    return np.stack([p.as_array() for p in people]).astype(np.float64) if people else np.zeros((0, 25, 3))
+
+
+def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
+                 tracker_config: TrackerConfig = TrackerConfig(),
+                 temporal: TemporalConfig = TemporalConfig(),
+                 assembly: AssemblyConfig = AssemblyConfig()) -> tuple[TrackedSequence, float]:
+    """Assemble, associate, triangulate, track and clean; returns the tracks and the seconds it took."""
+    start = time.perf_counter()
+    tracker = MultiPersonTracker(geometry, 25, tracker_config)
+    estimates = []
+    for f in range(len(detections[0])):
+        views = [people_arrays(view[f], assembly) for view in detections]
+        estimates.append(tracker.step(f, views))
+    seq = clean_tracks(collect_tracks(estimates, 25), temporal)
+    return seq, time.perf_counter() - start
+
+
+def shelf_predictions(seq: TrackedSequence, head_rule: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stacked Shelf-14 predictions in mm: joints (K, 14, 3), frame (K,) Shelf index, track (K,)."""
+    shelf = to_shelf14(seq.joints, "body25", head_rule) * 1000.0          # (T, F, 14, 3)
+    t, f = np.nonzero(seq.present & np.isfinite(shelf).all(-1).any(-1))
+    return shelf[t, f], f + FIRST_FRAME, seq.track_ids[t]
+
+
+def write_npz(path: Path, **arrays: np.ndarray) -> None:
+    """Write atomically: a temporary file in the same folder, renamed when complete."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--head-rule", choices=HEAD_RULES, default="ears")
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if not args.data.exists():
+        raise SystemExit(f"Shelf data not found at {args.data}")
+
+    cameras = read_4da_calibration(args.data / "shelf" / "calibration.json")
+    names = sorted(cameras, key=int)
+    t0 = time.perf_counter()
+    detections = [read_detections(args.data / "shelf" / "detection" / f"{n}.txt",
+                                  cameras[n].width, cameras[n].height) for n in names]
+    parse_s = time.perf_counter() - t0
+    geometry = ViewGeometry.from_cameras([cameras[n] for n in names])
+    seq, run_s = run_pipeline(detections, geometry)
+    num_frames = len(detections[0])
+    joints, frame, track = shelf_predictions(seq, args.head_rule)
+
+    gt_file = np.load(args.data / "shelf_gt_frames300_600_mm.npz")
+    gt, frames = gt_file["gt"], gt_file["frames"]
+    ours = shelf_pcp(group_by_frame(joints, frame, frames), gt)
+    peer = np.load(args.data / "pred_4DA_shelf14_mm.npz")
+    theirs = shelf_pcp(group_by_frame(peer["joints"], peer["frame"], frames), gt)
+    fps = num_frames / run_s
+    log.info("Shelf, %d frames, %d views, head rule %r", num_frames, len(names), args.head_rule)
+    for label, r in (("ours", ours), ("4DA peer", theirs)):
+        log.info("%-9s PCP actors 1-3 %s  average %.2f  recall %.3f  MPJPE %.1f mm", label,
+                 " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
+    log.info("speed: %.1f frames/s (%.2f x the peer's %.0f); parsing %.2f s", fps, fps / PEER_FPS, PEER_FPS,
+             parse_s)
+    if args.out is not None:
+        write_npz(args.out, joints=joints, frame=frame, track=track)
+        log.info("wrote %s (%d predictions, %d tracks)", args.out, len(joints), len(np.unique(track)))
+    result = {"benchmark": "shelf", "frames": num_frames, "head_rule": args.head_rule,
+              "ours": ours.as_dict(), "peer_4da": theirs.as_dict(), "fps": round(fps, 1),
+              "fps_ratio_to_peer": round(fps / PEER_FPS, 2), "parse_s": round(parse_s, 2),
+              "tracks": int(len(seq.track_ids))}
+    print(json.dumps(result))
+    return result
+
+
+if __name__ == "__main__":
+    main()

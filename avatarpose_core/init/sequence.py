@@ -1,0 +1,74 @@
+"""Whole-sequence (or window) reconstruction: run the tracker over frames and clean tracks in time."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avatarpose_core.init.association import ViewGeometry
+from avatarpose_core.init.temporal import fill_gaps, smooth
+from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, TrackerConfig
+
+
+@dataclass(frozen=True)
+class TemporalConfig:
+    """Offline clean-up: gaps up to `max_gap` frames are interpolated, then Gaussian smoothing."""
+    max_gap: int = 10
+    sigma: float = 1.0
+
+
+@dataclass
+class TrackedSequence:
+    """Tracks over F frames: `track_ids (T,)`, `joints (T, F, J, 3)` NaN where unseen,
+    `present (T, F)` bool (the person exists in that frame), `confidence (T, F)`."""
+    track_ids: np.ndarray
+    joints: np.ndarray
+    present: np.ndarray
+    confidence: np.ndarray
+
+    def frame_people(self, f: int) -> tuple[np.ndarray, np.ndarray]:
+        """(track ids (P,), joints (P, J, 3)) of the people present in frame f."""
+        k = np.nonzero(self.present[:, f])[0]
+        return self.track_ids[k], self.joints[k, f]
+
+
+def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int) -> TrackedSequence:
+    """Stack per-frame estimates into per-track arrays (tracks ordered by id)."""
+    ids = sorted({e.track_id for frame in estimates for e in frame})
+    row = {t: k for k, t in enumerate(ids)}
+    F = len(estimates)
+    joints = np.full((len(ids), F, num_joints, 3), np.nan)
+    present = np.zeros((len(ids), F), dtype=bool)
+    conf = np.zeros((len(ids), F))
+    for f, frame in enumerate(estimates):
+        for e in frame:
+            joints[row[e.track_id], f] = e.joints
+            present[row[e.track_id], f] = True
+            conf[row[e.track_id], f] = e.confidence
+    return TrackedSequence(np.array(ids, dtype=np.int64), joints, present, conf)
+
+
+def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()) -> TrackedSequence:
+    """Fill short gaps (the person becomes present there) and smooth each track over time."""
+    joints = np.stack([smooth(fill_gaps(x, config.max_gap), config.sigma) for x in seq.joints]) \
+        if len(seq.joints) else seq.joints.copy()
+    present = np.isfinite(joints).all(-1).any(-1) | seq.present
+    conf = seq.confidence.copy()
+    for t in range(len(conf)):        # filled frames get the mean confidence of the track's neighbours
+        filled = present[t] & ~seq.present[t]
+        if filled.any():
+            conf[t, filled] = np.interp(np.nonzero(filled)[0], np.nonzero(seq.present[t])[0],
+                                        seq.confidence[t, seq.present[t]])
+    return TrackedSequence(seq.track_ids.copy(), joints, present, conf)
+
+
+def reconstruct(geometry: ViewGeometry, frames: list[list[np.ndarray]], num_joints: int,
+                tracker_config: TrackerConfig = TrackerConfig(),
+                temporal: TemporalConfig | None = TemporalConfig()) -> TrackedSequence:
+    """Track people through `frames` (per frame, per view (P_v, J, 3) undistorted (u, v, score)).
+
+    Returns the tracks, cleaned in time unless `temporal` is None.
+    """
+    tracker = MultiPersonTracker(geometry, num_joints, tracker_config)
+    seq = collect_tracks([tracker.step(f, views) for f, views in enumerate(frames)], num_joints)
+    return clean_tracks(seq, temporal) if temporal is not None else seq
