@@ -79,9 +79,9 @@ class DetectorNoise:
 LEVELS: dict[str, DetectorNoise] = {
     "clean": DetectorNoise(),
     "real": DetectorNoise(
-        pixel_sigma=0.012, outlier_rate=0.02, outlier_scale=0.3, miss_joint=0.05, occluded_drop=0.45,
-        occluded_snap=0.2, swap_limb=0.01, miss_person=0.02, min_visible=4,
-        score_visible=(7.0, 2.5), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5)),
+        pixel_sigma=0.026, outlier_rate=0.02, outlier_scale=0.3, miss_joint=0.04, occluded_drop=0.4,
+        occluded_snap=0.2, swap_limb=0.035, miss_person=0.025, min_visible=4,
+        score_visible=(6.5, 2.0), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5)),
 }
 
 

@@ -1,0 +1,261 @@
+"""Synthetic close-interaction captures: people from a motion, posed by the body model, rendered into a
+ring of cameras in a textured room, with detector-like 2D keypoints and SAM-Track-like union masks.
+
+`make_scene(SceneConfig(...)) -> SynthCapture` is deterministic: the same config (seed included) gives the
+same arrays. The capture holds what a real capture would (frames with images, masks, keypoints), the
+ground truth (SMPL parameters and joints), and evaluation-only per-person instance and depth maps.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from avatarpose_core.cameras.camera import Camera
+from avatarpose_core.capture import MultiViewFrame, ViewFrame
+from avatarpose_core.people import PeopleFrame, PersonPose
+from avatarpose_core.synth.detector import DetectorNoise, detect
+from avatarpose_core.synth.masks import MaskErrors, degrade_mask
+from avatarpose_core.synth.render import PersonMesh, render_background, render_view
+from avatarpose_core.synth.texture import Lighting, face_regions, make_room, sample_appearances
+
+log = logging.getLogger(__name__)
+
+#: Stamps start here (2023-11-14T22:13:20Z): a plausible ROS time, fixed for reproducible bags.
+BASE_STAMP_NS = 1_700_000_000 * 10**9
+SKELETONS = ("body25", "coco17")
+
+
+class SceneError(ValueError):
+    """A scene configuration that cannot be built (the message names the field or file at fault)."""
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """What to synthesise.
+
+    Attributes:
+        people: number of people (procedural motions; a BVH motion has one person per file).
+        cameras: number of cameras on the ring (4-8 typical).
+        frames: frames to render; fps: frame rate of the capture.
+        width, height: image size in pixels.
+        motion: BVH file paths (one per person) or a single procedural motion name.
+        start: start time in the motion, seconds; None centres the window on the closest contact.
+        distortion: give the cameras realistic lens distortion (k1 in [-0.15, -0.05], small k2, p).
+        detector_noise: a DetectorNoise level name ("clean", "real") or a DetectorNoise.
+        skeleton: keypoint joint set of the simulated detector ("body25" or "coco17").
+        mask_errors: degrade the union masks (MaskErrors defaults); False gives exact masks.
+        image_noise: std of the sensor noise, in 8-bit levels.
+        seed: seeds cameras, appearance, detector and mask noise (and procedural motions).
+    """
+
+    people: int = 2
+    cameras: int = 4
+    frames: int = 16
+    fps: float = 30.0
+    width: int = 256
+    height: int = 192
+    motion: tuple[str, ...] = ("handshake",)
+    start: float | None = None
+    distortion: bool = False
+    detector_noise: str | DetectorNoise = "real"
+    skeleton: str = "body25"
+    mask_errors: bool = False
+    image_noise: float = 2.0
+    seed: int = 0
+
+    def validate(self) -> None:
+        for name in ("people", "cameras", "frames", "width", "height"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise SceneError(f"SceneConfig.{name} must be a positive int, got {value!r}")
+        if self.width < 16 or self.height < 16:
+            raise SceneError(f"SceneConfig size {self.width}x{self.height} is too small (min 16x16)")
+        if not self.fps > 0:
+            raise SceneError(f"SceneConfig.fps must be positive, got {self.fps!r}")
+        if self.skeleton not in SKELETONS:
+            raise SceneError(f"SceneConfig.skeleton must be one of {SKELETONS}, got {self.skeleton!r}")
+        if not self.motion:
+            raise SceneError("SceneConfig.motion is empty: give BVH paths or a procedural motion name")
+        if isinstance(self.detector_noise, str):
+            try:
+                DetectorNoise.level(self.detector_noise)
+            except ValueError as exc:
+                raise SceneError(f"SceneConfig.detector_noise: {exc}") from None
+
+    @property
+    def noise(self) -> DetectorNoise:
+        d = self.detector_noise
+        return DetectorNoise.level(d) if isinstance(d, str) else d
+
+
+@dataclass
+class SynthCapture:
+    """A rendered synthetic capture.
+
+    Attributes:
+        config: what it was made from; motion_name: the motion's name.
+        cameras: camera name -> Camera ("cam0", ...).
+        frames: one MultiViewFrame per frame (images, union masks, detected keypoints).
+        ground_truth: one PeopleFrame per frame (SMPL parameters, 24 SMPL joints; track_id = person index).
+        gt_keypoints: per frame (P, J, 3) world keypoints in `skeleton` order (what the detector saw).
+        instance: per frame, camera name -> (H, W) int16 person index (-1 none). Evaluation only.
+        depth: per frame, camera name -> (H, W) float32 depth (+inf none). Evaluation only.
+        skeleton: keypoint joint set.
+    """
+
+    config: SceneConfig
+    motion_name: str
+    cameras: dict[str, Camera]
+    frames: list[MultiViewFrame]
+    ground_truth: list[PeopleFrame]
+    gt_keypoints: list[np.ndarray]
+    instance: list[dict[str, np.ndarray]] = field(default_factory=list)
+    depth: list[dict[str, np.ndarray]] = field(default_factory=list)
+    skeleton: str = "body25"
+
+    def person_mask(self, frame: int, camera: str, person: int) -> np.ndarray:
+        """(H, W) bool exact mask of one person (evaluation only)."""
+        return self.instance[frame][camera] == person
+
+
+def _look_at(center: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World -> OpenCV camera (R, t) for a camera at `center` looking at `target`, world Z up."""
+    forward = target - center
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    R = np.stack([right, down, forward])
+    return R, -R @ center
+
+
+def camera_ring(count: int, target: np.ndarray, width: int, height: int, rng: np.random.Generator, *,
+                radius: tuple[float, float] = (3.0, 4.5), elevation: tuple[float, float] = (1.5, 2.5),
+                hfov_deg: tuple[float, float] = (52.0, 62.0), distortion: bool = False) -> dict[str, Camera]:
+    """`count` cameras evenly around `target` (jittered azimuth), looking at it.
+
+    Args:
+        target: (3,) world point the cameras look at (the people's centre at ~1 m height).
+        radius, elevation: ranges (metres) of horizontal distance and camera height above the floor.
+        hfov_deg: range of the horizontal field of view; square pixels, principal point near the centre.
+        distortion: draw plumb_bob coefficients of a typical wide lens.
+    """
+    cams = {}
+    azimuth0 = rng.uniform(0, 2 * np.pi)
+    for i in range(count):
+        az = azimuth0 + 2 * np.pi * i / count + rng.uniform(-0.15, 0.15)
+        r, z = rng.uniform(*radius), rng.uniform(*elevation)
+        center = np.array([target[0] + r * np.cos(az), target[1] + r * np.sin(az), z])
+        R, t = _look_at(center, target + np.array([0.0, 0.0, rng.uniform(-0.1, 0.1)]))
+        f = 0.5 * width / np.tan(np.radians(rng.uniform(*hfov_deg)) / 2)
+        K = np.array([[f, 0.0, (width - 1) / 2 + rng.uniform(-2, 2)],
+                      [0.0, f * rng.uniform(0.995, 1.005), (height - 1) / 2 + rng.uniform(-2, 2)],
+                      [0.0, 0.0, 1.0]])
+        dist = np.zeros(5)
+        if distortion:
+            dist = np.array([rng.uniform(-0.15, -0.05), rng.uniform(0.0, 0.05), rng.uniform(-1e-3, 1e-3),
+                             rng.uniform(-1e-3, 1e-3), 0.0])
+        cams[f"cam{i}"] = Camera(f"cam{i}", K, dist, R, t, width, height)
+    return cams
+
+
+def load_motion(config: SceneConfig, body_model):
+    """The Motion of a config: BVH files (one person each) or a procedural motion."""
+    from avatarpose_core.synth.motion import load_bvh_motion, procedural_motion
+
+    if all(m.lower().endswith(".bvh") for m in config.motion):
+        for m in config.motion:
+            if not Path(m).is_file():
+                raise SceneError(f"motion file {m} not found")
+        return load_bvh_motion([Path(m) for m in config.motion], fps=config.fps, frames=config.frames,
+                               start=config.start, seed=config.seed, body_model=body_model)
+    if len(config.motion) != 1:
+        raise SceneError(f"SceneConfig.motion: give BVH files or one procedural name, got {config.motion}")
+    return procedural_motion(config.motion[0], people=config.people, frames=config.frames, fps=config.fps,
+                             seed=config.seed, body_model=body_model)
+
+
+def make_scene(config: SceneConfig, *, body_model=None, motion=None, progress: bool = False) -> SynthCapture:
+    """Render a synthetic capture (see the module docstring).
+
+    Args:
+        config: what to make.
+        body_model: a BodyModel (default: the bundled open model).
+        motion: a Motion to use instead of the one named in `config` (its first `frames` frames).
+        progress: show a tqdm bar over frames.
+    """
+    config.validate()
+    if body_model is None:
+        from avatarpose_core.body import load_body_model
+        body_model = load_body_model()
+    if motion is None:
+        motion = load_motion(config, body_model)
+    if motion.num_frames < config.frames:
+        raise SceneError(f"motion {motion.name!r} has {motion.num_frames} frames, {config.frames} asked")
+    people = motion.people
+    P, T = len(people), config.frames
+    rng = np.random.default_rng(config.seed)
+    faces = body_model.faces.cpu().numpy().astype(np.int64)
+    lbs_weights = body_model.lbs_weights.detach().cpu().numpy()
+
+    # Pose every person over all frames in one batch; canonical (rest) shapes for the patterns.
+    posed, joints, keypoints, canonical, regions = [], [], [], [], []
+    appearances = sample_appearances(P, rng)
+    with torch.no_grad():
+        for person, look in zip(people, appearances):
+            dtype = body_model.lbs_weights.dtype
+            args = [torch.tensor(np.array(a[:T]), dtype=dtype) for a in
+                    (np.broadcast_to(person.betas, (T, 10)), person.global_orient, person.body_pose, person.transl)]
+            out = body_model(*args)
+            posed.append(out.vertices.cpu().numpy().astype(np.float64))
+            joints.append(out.joints.cpu().numpy().astype(np.float64))
+            keypoints.append(body_model.keypoints(out.vertices, out.joints, config.skeleton)
+                             .cpu().numpy().astype(np.float64))
+            zero = torch.zeros(1, 3, dtype=dtype)
+            rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype), zero)
+            rest_v, rest_j = rest.vertices[0].cpu().numpy(), rest.joints[0].cpu().numpy()
+            canonical.append(rest_v.astype(np.float64))
+            regions.append(face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves))
+
+    # Cameras and room around the people.
+    roots = np.stack([j[:, 0] for j in joints])  # (P, T, 3)
+    centre = roots.reshape(-1, 3).mean(axis=0)
+    target = np.array([centre[0], centre[1], 1.0])
+    cameras = camera_ring(config.cameras, target, config.width, config.height, rng, distortion=config.distortion)
+    room = make_room(seed=config.seed)
+    room = type(room)(room.vertices + [centre[0], centre[1], 0.0], room.faces, room.material, room.normals, room.seed)
+    lighting = Lighting()
+    backgrounds = {name: render_background(cam, room, lighting) for name, cam in cameras.items()}
+
+    noise = config.noise
+    mask_errors = MaskErrors() if config.mask_errors else None
+    frames, truth, gt_kp, instances, depths = [], [], [], [], []
+    model_id = getattr(body_model, "model_id", "")
+    for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
+        stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
+        meshes = [PersonMesh(posed[p][t], faces, canonical[p], regions[p], appearances[p]) for p in range(P)]
+        kp_t = np.stack([keypoints[p][t] for p in range(P)])
+        views, inst_t, depth_t = {}, {}, {}
+        for c, (name, cam) in enumerate(cameras.items()):
+            view_rng = np.random.default_rng([config.seed, t, c])
+            render = render_view(cam, backgrounds[name], meshes, lighting, noise_sigma=config.image_noise,
+                                 rng=view_rng)
+            mask = render.union_mask
+            if mask_errors is not None:
+                mask = degrade_mask(mask, view_rng, mask_errors)
+            detections = detect(cam, kp_t, render, config.skeleton, noise, view_rng)
+            views[name] = ViewFrame(cam, render.image, mask.astype(np.uint8) * np.uint8(255), detections)
+            inst_t[name], depth_t[name] = render.instance, render.depth
+        frames.append(MultiViewFrame(t, stamp, views))
+        truth.append(PeopleFrame(t, stamp, [
+            PersonPose(p, people[p].betas, people[p].global_orient[t], people[p].body_pose[t], people[p].transl[t],
+                       joints[p][t], "smpl24", 1.0, model_id) for p in range(P)]))
+        gt_kp.append(kp_t)
+        instances.append(inst_t)
+        depths.append(depth_t)
+    return SynthCapture(config, motion.name, cameras, frames, truth, gt_kp, instances, depths, config.skeleton)
