@@ -111,7 +111,8 @@ class Camera:
         err = max(np.abs(R @ R.T - np.eye(3)).max(), abs(np.linalg.det(R) - 1.0))
         if err > ORTHONORMAL_TOLERANCE:
             raise fail(f"R is not a rotation (orthonormality/determinant error {err:.3g})")
-        R = nearest_rotation(R)
+        if err > 1e-12:  # leave exact rotations bit-identical (copies and pickles compare equal)
+            R = nearest_rotation(R)
         t = array(self.t, (3,), "t")
         for label in ("width", "height"):
             value = getattr(self, label)
@@ -244,3 +245,6 @@ class Camera:
                 and all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ("K", "dist", "R", "t")))
 
     __hash__ = None  # type: ignore[assignment]
+
+    def __reduce__(self):  # pickle/copy through the constructor, so arrays stay validated and read-only
+        return (Camera, (self.name, self.K, self.dist, self.R, self.t, self.width, self.height))

@@ -109,3 +109,11 @@ def test_camera_arrays_are_read_only_and_rotation_is_exact():
     assert np.abs(cam.R - R).max() < 1e-5
     with pytest.raises(ValueError):
         cam.K[0, 0] = 1.0
+
+
+def test_pickled_camera_is_equal_and_still_read_only(distorted_camera):
+    import pickle
+
+    again = pickle.loads(pickle.dumps(distorted_camera))
+    assert again == distorted_camera and not again.R.flags.writeable
+    np.testing.assert_array_equal(again.center, distorted_camera.center)
