@@ -24,10 +24,10 @@ class _PickledState:
     """Inert stand-in for an allowed class: it only records the state the pickle gives it."""
 
     kind = ""
+    state: Any = None  # NEWOBJ skips __init__, so the default lives on the class
 
     def __init__(self, *args: Any) -> None:
         self.args = args
-        self.state: Any = None
 
     def __setstate__(self, state: Any) -> None:
         self.state = state
@@ -61,6 +61,8 @@ _ALLOWED: dict[tuple[str, str], Any] = {
     ("copyreg", "_reconstructor"): _reconstructor,
     ("__builtin__", "object"): object,
     ("builtins", "object"): object,
+    **{(m, "set"): set for m in ("__builtin__", "builtins")},  # chumpy's _dirty_vars
+    **{(m, "frozenset"): frozenset for m in ("__builtin__", "builtins")},
     ("_codecs", "encode"): _codecs.encode,  # how Python 3 writes bytes at protocol 2
 }
 
