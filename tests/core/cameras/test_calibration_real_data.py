@@ -115,3 +115,18 @@ def test_panoptic_z_up_puts_people_above_the_floor(band1, data_dir):
                                      z_up=True)
     heights = np.array([c.center[2] for c in cams.values()])
     assert len(cams) == 31 and heights.min() > 0.0 and heights.max() < 5.0  # HD cameras ring the dome
+
+
+def test_torch_pixel_rays_converge_at_real_image_corners(band1):
+    """10 fixed-point steps (the default) undistort even the corners of Panoptic's strong barrel lenses."""
+    import torch
+
+    from avatarpose_core.cameras.torch_ops import camera_tensors
+
+    cams, _ = band1
+    corners = np.array([[0.0, 0.0], [1919.0, 0.0], [0.0, 1079.0], [1919.0, 1079.0], [959.5, 539.5]])
+    stacked = camera_tensors(cams, dtype=torch.float64)
+    origins, dirs = stacked.rays(torch.from_numpy(corners).expand(len(cams), -1, -1))
+    points = (origins + 2.0 * dirs).numpy()
+    for i, cam in enumerate(cams.values()):
+        assert np.abs(cam.project(points[i]) - corners).max() < 1e-3, cam.name

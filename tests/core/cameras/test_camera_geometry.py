@@ -117,3 +117,16 @@ def test_pickled_camera_is_equal_and_still_read_only(distorted_camera):
     again = pickle.loads(pickle.dumps(distorted_camera))
     assert again == distorted_camera and not again.R.flags.writeable
     np.testing.assert_array_equal(again.center, distorted_camera.center)
+
+
+def test_skewed_intrinsics_project_and_unproject_consistently(distorted_camera, points_in_view):
+    """cv2 ignores K[0, 1]; we apply the full K both ways, so rays still pass through the points."""
+    K = distorted_camera.K.copy()
+    K[0, 1] = 3.0
+    cam = distorted_camera.replace(K=K)
+    origins, dirs = cam.rays(cam.project(points_in_view))
+    s = np.einsum("ij,ij->i", points_in_view - origins, dirs)
+    np.testing.assert_allclose(origins + s[:, None] * dirs, points_in_view, atol=1e-6)
+    ideal = cam.replace(dist=np.zeros(5))
+    np.testing.assert_allclose(cam.undistort_points(cam.project(points_in_view)), ideal.project(points_in_view),
+                               atol=1e-6)
