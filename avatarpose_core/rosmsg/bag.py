@@ -8,7 +8,10 @@ Foxglove's `mcap_ros2` decoder reads our custom types without this package.
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -138,13 +141,35 @@ class BagWriter:
             data = self.typestore.serialize_cdr(msg, msgtype)
         except Exception as exc:
             raise BagError(f"bag {self.path}: topic {topic}: cannot serialise {msgtype}: {exc}") from exc
-        self._writer.write(connection, stamp_ns, data)
+        with _interrupts_deferred():  # a Ctrl-C lands between records, never inside one
+            self._writer.write(connection, stamp_ns, data)
         self.message_count += 1
 
     def _require_open(self) -> Writer:
         if self._writer is None:
             raise BagError(f"bag {self.path} is not open; use `with BagWriter(...) as bag:`")
         return self._writer
+
+
+@contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Hold back SIGINT (Ctrl-C) until the block is done, then raise KeyboardInterrupt as usual.
+
+    Only where Python's default handler is installed and we are in the main thread (the only place
+    signal handlers run); a handler installed by the application (rclpy's, say) is left alone.
+    """
+    if threading.current_thread() is not threading.main_thread() or (
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,9 @@
 """Message builders for the rosmsg tests: one message of each type we put in bags."""
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+from avatarpose_core.cameras import Camera
 
 
 def header(store, stamp_ns: int, frame_id: str):
@@ -45,3 +48,36 @@ def tf_static_msg(store):
             translation=T["geometry_msgs/msg/Vector3"](x=1.0, y=2.0, z=3.0),
             rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
     return T["tf2_msgs/msg/TFMessage"](transforms=[tr])
+
+
+def make_camera(name: str, seed: int) -> Camera:
+    rng = np.random.default_rng(seed)
+    K = np.array([[800.0 + seed, 0.0, 320.5], [0.0, 805.0, 240.25], [0.0, 0.0, 1.0]])
+    R = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+    return Camera(name=name, K=K, dist=np.array([-0.2, 0.05, 0.001, -0.002, 0.01]), R=R,
+                  t=rng.normal(size=3) * 2, width=640, height=480)
+
+
+def assert_same_camera(a: Camera, b: Camera):
+    assert (a.name, a.width, a.height) == (b.name, b.width, b.height)
+    np.testing.assert_allclose(b.K, a.K)
+    np.testing.assert_allclose(b.dist, a.dist)
+    np.testing.assert_allclose(b.R, a.R, atol=1e-12)
+    np.testing.assert_allclose(b.t, a.t, atol=1e-12)
+
+
+def standing_person(track_id: int, offset, facing_deg: float = 0.0):
+    """An SMPL-24 person whose hips are 0.2 m apart, left hip on the person's left when facing `facing_deg`."""
+    from avatarpose_core.body.joint_sets import get_joint_set  # loads the body package (torch)
+    from avatarpose_core.people import PersonPose
+
+    joints = np.zeros((24, 3))
+    joints[:, 2] = np.linspace(0.9, 1.7, 24)
+    a = np.deg2rad(facing_deg)
+    left = np.array([-np.sin(a), np.cos(a), 0.0])  # facing (cos a, sin a, 0): left is +90 deg
+    names = get_joint_set("smpl24").names
+    joints[names.index("left_hip")] = [0, 0, 0.9] + 0.1 * left
+    joints[names.index("right_hip")] = [0, 0, 0.92] - 0.1 * left
+    joints += offset
+    return PersonPose(track_id=track_id, betas=np.zeros(10), global_orient=np.zeros(3), body_pose=np.zeros(69),
+                      transl=np.zeros(3), joints=joints)

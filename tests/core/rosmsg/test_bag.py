@@ -2,6 +2,10 @@
 
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -11,6 +15,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from avatarpose_core.rosmsg import BagError, BagReader, BagWriter
+from avatarpose_core.rosmsg.bag import _interrupts_deferred
 
 from rosmsg_samples import image_msg, keypoints_msg, people_msg, tf_static_msg
 
@@ -93,11 +98,12 @@ def test_foxglove_decoder_reads_our_custom_types_without_rosbags(store, tmp_path
     assert seen["/tf_static"][0].transforms[0].child_frame_id == "cam0_optical_frame"
 
 
-@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, RuntimeError])
-def test_a_with_body_that_raises_still_leaves_a_complete_bag(store, tmp_path, interrupt):
+@pytest.mark.parametrize("interrupt,storage", [(KeyboardInterrupt, "mcap"), (RuntimeError, "mcap"),
+                                               (KeyboardInterrupt, "sqlite3")])
+def test_a_with_body_that_raises_still_leaves_a_complete_bag(store, tmp_path, interrupt, storage):
     path = tmp_path / "bag"
     with pytest.raises(interrupt):
-        with BagWriter(path, typestore=store) as bag:
+        with BagWriter(path, storage=storage, typestore=store) as bag:
             for i in range(10):
                 bag.write("/groundtruth/people", i * 10**8, people_msg(store, i * 10**8, track_id=i))
                 if i == 6:
@@ -107,9 +113,54 @@ def test_a_with_body_that_raises_still_leaves_a_complete_bag(store, tmp_path, in
         conns = [c for c in reader.connections if c.topic == "/groundtruth/people"]
         ids = [reader.deserialize(raw, c.msgtype).people[0].track_id for c, _, raw in reader.messages(conns)]
     assert ids == list(range(7))
-    assert [m.people[0].track_id for _, _, m in read_with_foxglove(path / "bag.mcap")] == list(range(7))
+    if storage == "mcap":
+        assert [m.people[0].track_id for _, _, m in read_with_foxglove(path / "bag.mcap")] == list(range(7))
     with BagReader(path) as bag:
         assert bag.damage is None and bag.topics["/groundtruth/people"].count == 7
+
+
+_RECORDER = """
+import sys
+import numpy as np
+from avatarpose_core.rosmsg import BagWriter, rgb_to_image
+image = np.zeros((240, 320, 3), np.uint8)
+with BagWriter(sys.argv[1], storage=sys.argv[2]) as bag:
+    i = 0
+    while True:
+        image[0, 0, 0] = i % 256
+        bag.write("/cam0/image_raw", i, rgb_to_image(image, i, "cam0_optical_frame"))
+        i += 1
+        if i == 20:
+            print("recording", flush=True)
+"""
+
+
+def test_ctrl_c_on_a_real_recording_process_leaves_a_complete_bag(tmp_path):
+    path = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, "-c", _RECORDER, str(path), "mcap"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "recording"
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode != 0  # it was interrupted, not finished
+    with BagReader(path) as bag:
+        assert bag.damage is None
+        stamps = [m.stamp_ns for m in bag.messages()]
+        assert bag.topics["/cam0/image_raw"].count == len(stamps) >= 20
+    assert stamps == list(range(len(stamps)))  # nothing lost or half-written before the interrupt
+
+
+def test_ctrl_c_inside_a_write_is_raised_after_the_record_is_complete():
+    finished = []
+    with pytest.raises(KeyboardInterrupt):
+        with _interrupts_deferred():
+            signal.raise_signal(signal.SIGINT)
+            finished.append(True)  # still runs: the interrupt waits for the block's end
+    assert finished == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_writer_refuses_to_overwrite_and_bad_input_is_named(store, tmp_path):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from avatarpose_core.cameras import Camera, camera_pose_matrix
+from avatarpose_core.cameras import camera_pose_matrix
 from avatarpose_core.rosmsg import BagReader, BagWriter, RosMsgError
 from avatarpose_core.rosmsg.cameras import (
     camera_to_camera_info,
@@ -13,21 +13,7 @@ from avatarpose_core.rosmsg.cameras import (
     transform_stamped,
 )
 
-
-def make_camera(name: str, seed: int) -> Camera:
-    rng = np.random.default_rng(seed)
-    K = np.array([[800.0 + seed, 0.0, 320.5], [0.0, 805.0, 240.25], [0.0, 0.0, 1.0]])
-    R = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
-    return Camera(name=name, K=K, dist=np.array([-0.2, 0.05, 0.001, -0.002, 0.01]), R=R,
-                  t=rng.normal(size=3) * 2, width=640, height=480)
-
-
-def assert_same_camera(a: Camera, b: Camera):
-    assert (a.name, a.width, a.height) == (b.name, b.width, b.height)
-    np.testing.assert_allclose(b.K, a.K)
-    np.testing.assert_allclose(b.dist, a.dist)
-    np.testing.assert_allclose(b.R, a.R, atol=1e-12)
-    np.testing.assert_allclose(b.t, a.t, atol=1e-12)
+from rosmsg_samples import assert_same_camera, make_camera
 
 
 def test_cameras_round_trip_through_camera_info_and_tf_static():

@@ -3,24 +3,12 @@
 import numpy as np
 
 from avatarpose_core.body.joint_sets import get_joint_set
-from avatarpose_core.people import PeopleFrame, PersonPose
+from avatarpose_core.people import PeopleFrame
 from avatarpose_core.rosmsg.cameras import transform_matrix
 from avatarpose_core.rosmsg.markers import DELETEALL, LINE_LIST, SPHERE_LIST, skeleton_markers, track_colour
 from avatarpose_core.rosmsg.tf import body_frames
 
-
-def standing_person(track_id: int, offset, facing_deg: float = 0.0) -> PersonPose:
-    """An SMPL-24 person whose hips are 0.2 m apart, left hip on the person's left when facing `facing_deg`."""
-    joints = np.zeros((24, 3))
-    joints[:, 2] = np.linspace(0.9, 1.7, 24)
-    a = np.deg2rad(facing_deg)
-    left = np.array([-np.sin(a), np.cos(a), 0.0])  # facing (cos a, sin a, 0): left is +90 deg
-    names = get_joint_set("smpl24").names
-    joints[names.index("left_hip")] = [0, 0, 0.9] + 0.1 * left
-    joints[names.index("right_hip")] = [0, 0, 0.92] - 0.1 * left
-    joints += offset
-    return PersonPose(track_id=track_id, betas=np.zeros(10), global_orient=np.zeros(3), body_pose=np.zeros(69),
-                      transl=np.zeros(3), joints=joints)
+from rosmsg_samples import standing_person
 
 
 def test_markers_delete_all_then_bones_and_joints_per_person(store):
