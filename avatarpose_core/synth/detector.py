@@ -40,7 +40,7 @@ class DetectorNoise:
         swap_limb: per person, view and limb (arm, leg): its left and right joints are exchanged.
         miss_person: per person and view: the whole person is not detected.
         min_visible: a person with fewer joints inside the image than this is not detected.
-        score_visible, score_occluded, score_outlier: Beta(a, b) of the confidences.
+        score_visible, score_occluded, score_outlier: Beta(a, b) of the confidences; None gives 1.
     """
 
     pixel_sigma: float = 0.0
@@ -53,9 +53,9 @@ class DetectorNoise:
     swap_limb: float = 0.0
     miss_person: float = 0.0
     min_visible: int = 1
-    score_visible: tuple[float, float] = (1e6, 1.0)
-    score_occluded: tuple[float, float] = (1e6, 1.0)
-    score_outlier: tuple[float, float] = (1e6, 1.0)
+    score_visible: tuple[float, float] | None = None
+    score_occluded: tuple[float, float] | None = None
+    score_outlier: tuple[float, float] | None = None
 
     @staticmethod
     def level(name: str) -> DetectorNoise:
@@ -129,8 +129,8 @@ def person_heights(uv: np.ndarray, skeleton: str) -> np.ndarray:
     return np.nanmax(v, axis=1) - np.nanmin(v, axis=1)
 
 
-def _beta(rng: np.random.Generator, ab: tuple[float, float], n: int) -> np.ndarray:
-    return rng.beta(ab[0], ab[1], n)
+def _beta(rng: np.random.Generator, ab: tuple[float, float] | None, n: int) -> np.ndarray:
+    return np.ones(n) if ab is None else rng.beta(ab[0], ab[1], n)
 
 
 def detect(camera: Camera, keypoints: np.ndarray, render: ViewRender, skeleton: str, noise: DetectorNoise,

@@ -16,6 +16,7 @@ import torch
 from tqdm import tqdm
 
 from avatarpose_core.cameras.camera import Camera
+from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
 from avatarpose_core.capture import MultiViewFrame, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
 from avatarpose_core.synth.detector import DetectorNoise, detect
@@ -123,21 +124,12 @@ class SynthCapture:
         return self.instance[frame][camera] == person
 
 
-def _look_at(center: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World -> OpenCV camera (R, t) for a camera at `center` looking at `target`, world Z up."""
-    forward = target - center
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    R = np.stack([right, down, forward])
-    return R, -R @ center
-
-
-def camera_ring(count: int, target: np.ndarray, width: int, height: int, rng: np.random.Generator, *,
+def studio_ring(count: int, target: np.ndarray, width: int, height: int, rng: np.random.Generator, *,
                 radius: tuple[float, float] = (3.0, 4.5), elevation: tuple[float, float] = (1.5, 2.5),
                 hfov_deg: tuple[float, float] = (52.0, 62.0), distortion: bool = False) -> dict[str, Camera]:
-    """`count` cameras evenly around `target` (jittered azimuth), looking at it.
+    """`count` cameras around `target`, looking at it, each placed and built a little differently (as in a
+    real studio, unlike the regular `cameras.rig.camera_ring`): jittered azimuth, distance, height, focal
+    length and principal point.
 
     Args:
         target: (3,) world point the cameras look at (the people's centre at ~1 m height).
@@ -151,27 +143,29 @@ def camera_ring(count: int, target: np.ndarray, width: int, height: int, rng: np
         az = azimuth0 + 2 * np.pi * i / count + rng.uniform(-0.15, 0.15)
         r, z = rng.uniform(*radius), rng.uniform(*elevation)
         center = np.array([target[0] + r * np.cos(az), target[1] + r * np.sin(az), z])
-        R, t = _look_at(center, target + np.array([0.0, 0.0, rng.uniform(-0.1, 0.1)]))
-        f = 0.5 * width / np.tan(np.radians(rng.uniform(*hfov_deg)) / 2)
-        K = np.array([[f, 0.0, (width - 1) / 2 + rng.uniform(-2, 2)],
-                      [0.0, f * rng.uniform(0.995, 1.005), (height - 1) / 2 + rng.uniform(-2, 2)],
-                      [0.0, 0.0, 1.0]])
+        R = look_at_rotation(center, target + np.array([0.0, 0.0, rng.uniform(-0.1, 0.1)]))
+        K = pinhole_intrinsics(width, height, rng.uniform(*hfov_deg))
+        K[:2, 2] += rng.uniform(-2, 2, 2)
+        K[1, 1] *= rng.uniform(0.995, 1.005)
         dist = np.zeros(5)
         if distortion:
             dist = np.array([rng.uniform(-0.15, -0.05), rng.uniform(0.0, 0.05), rng.uniform(-1e-3, 1e-3),
                              rng.uniform(-1e-3, 1e-3), 0.0])
-        cams[f"cam{i}"] = Camera(f"cam{i}", K, dist, R, t, width, height)
+        cams[f"cam{i}"] = Camera(f"cam{i}", K, dist, R, -R @ center, width, height)
     return cams
 
 
 def load_motion(config: SceneConfig, body_model):
     """The Motion of a config: BVH files (one person each) or a procedural motion."""
+    is_bvh = [m.lower().endswith(".bvh") for m in config.motion]
+    if any(is_bvh) and not all(is_bvh):
+        raise SceneError(f"SceneConfig.motion mixes BVH files and names: {config.motion}")
+    for m, bvh in zip(config.motion, is_bvh):
+        if bvh and not Path(m).is_file():
+            raise SceneError(f"motion file {m} not found")
     from avatarpose_core.synth.motion import load_bvh_motion, procedural_motion
 
-    if all(m.lower().endswith(".bvh") for m in config.motion):
-        for m in config.motion:
-            if not Path(m).is_file():
-                raise SceneError(f"motion file {m} not found")
+    if all(is_bvh):
         return load_bvh_motion([Path(m) for m in config.motion], fps=config.fps, frames=config.frames,
                                start=config.start, seed=config.seed, body_model=body_model)
     if len(config.motion) != 1:
@@ -180,13 +174,15 @@ def load_motion(config: SceneConfig, body_model):
                              seed=config.seed, body_model=body_model)
 
 
-def make_scene(config: SceneConfig, *, body_model=None, motion=None, progress: bool = False) -> SynthCapture:
+def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: dict[str, Camera] | None = None,
+               progress: bool = False) -> SynthCapture:
     """Render a synthetic capture (see the module docstring).
 
     Args:
         config: what to make.
         body_model: a BodyModel (default: the bundled open model).
         motion: a Motion to use instead of the one named in `config` (its first `frames` frames).
+        cameras: cameras to render with instead of the config's ring (e.g. a real rig's calibration).
         progress: show a tqdm bar over frames.
     """
     config.validate()
@@ -226,7 +222,8 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, progress: b
     roots = np.stack([j[:, 0] for j in joints])  # (P, T, 3)
     centre = roots.reshape(-1, 3).mean(axis=0)
     target = np.array([centre[0], centre[1], 1.0])
-    cameras = camera_ring(config.cameras, target, config.width, config.height, rng, distortion=config.distortion)
+    ring = studio_ring(config.cameras, target, config.width, config.height, rng, distortion=config.distortion)
+    cameras = ring if cameras is None else dict(cameras)
     room = make_room(seed=config.seed)
     room = type(room)(room.vertices + [centre[0], centre[1], 0.0], room.faces, room.material, room.normals, room.seed)
     lighting = Lighting()

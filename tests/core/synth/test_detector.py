@@ -1,0 +1,125 @@
+"""The detector model: exact when clean; occlusion, swaps, misses and noise behave as configured."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from avatarpose_core.cameras import Camera
+from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
+from avatarpose_core.synth.detector import DetectorNoise, detect, limb_groups, mirror_permutation, person_heights
+from avatarpose_core.synth.scene import SceneConfig, make_scene
+
+
+def camera_at(position, width=128, height=96):
+    position = np.asarray(position, float)
+    R = look_at_rotation(position, np.array([0.0, 0.0, 1.0]))
+    return Camera("cam0", pinhole_intrinsics(width, height, 60.0), np.zeros(5), R, -R @ position, width, height)
+
+
+@pytest.fixture(scope="module")
+def clean(body_model, pair_motion):
+    config = SceneConfig(cameras=3, frames=2, width=128, height=96, detector_noise="clean", image_noise=0.0,
+                         distortion=True, seed=1)
+    return make_scene(config, body_model=body_model, motion=pair_motion)
+
+
+@pytest.mark.parametrize("skeleton", ["body25", "coco17"])
+def test_clean_detector_gives_the_projected_keypoints(body_model, pair_motion, skeleton):
+    config = SceneConfig(cameras=2, frames=2, width=128, height=96, detector_noise="clean", distortion=True,
+                         skeleton=skeleton, seed=1)
+    capture = make_scene(config, body_model=body_model, motion=pair_motion)
+    for t, frame in enumerate(capture.frames):
+        for view in frame.views.values():
+            assert view.camera.has_distortion
+            assert sorted(kp.person_id for kp in view.keypoints) == [0, 1]
+            for kp in view.keypoints:
+                assert kp.skeleton == skeleton
+                gt = capture.gt_keypoints[t][kp.person_id]
+                inside = view.camera.visible(gt)
+                np.testing.assert_allclose(kp.points[inside], view.camera.project(gt)[inside], atol=1e-3)
+                np.testing.assert_array_equal(kp.scores[inside], 1.0)
+                assert np.isnan(kp.points[~inside]).all() and (kp.scores[~inside] == 0).all()
+
+
+def scene_behind(body_model, pair_motion, noise, seed=0):
+    """Person 1 (at y = -0.35) stands between the camera (on the -y axis) and person 0."""
+    config = SceneConfig(cameras=1, frames=1, width=128, height=96, detector_noise=noise, image_noise=0.0, seed=seed)
+    cam = camera_at([0.0, -3.5, 1.3])
+    return make_scene(config, body_model=body_model, motion=pair_motion, cameras={"cam0": cam})
+
+
+def occluded_joints(capture):
+    """(J,) bool: joints of person 0 whose pixel shows person 1 in front."""
+    view = capture.frames[0].views["cam0"]
+    cam = view.camera
+    gt = capture.gt_keypoints[0][0]
+    uv = np.rint(cam.project(gt)).astype(int)
+    inst = capture.instance[0]["cam0"][uv[:, 1], uv[:, 0]]
+    depth = capture.depth[0]["cam0"][uv[:, 1], uv[:, 0]]
+    return (inst == 1) & (depth < cam.depth(gt))
+
+
+def test_joints_hidden_by_the_other_person_are_dropped_or_snapped(body_model, pair_motion):
+    base = DetectorNoise()
+    dropped = scene_behind(body_model, pair_motion, dataclasses.replace(base, occluded_drop=1.0))
+    hidden = occluded_joints(dropped)
+    assert 3 <= hidden.sum() < 25  # the nearer person hides part of the farther one
+    kp = {k.person_id: k for k in dropped.frames[0].views["cam0"].keypoints}
+    assert (kp[0].scores[hidden] == 0).all() and (kp[0].scores[~hidden] > 0).all()
+    assert (kp[1].scores > 0).all()
+
+    snapped = scene_behind(body_model, pair_motion, dataclasses.replace(base, occluded_snap=1.0))
+    cam = snapped.frames[0].views["cam0"].camera
+    kp0 = next(k for k in snapped.frames[0].views["cam0"].keypoints if k.person_id == 0)
+    other = cam.project(snapped.gt_keypoints[0][1])
+    mirror = mirror_permutation("body25")
+    for j in np.flatnonzero(hidden):
+        d = min(np.linalg.norm(kp0.points[j] - other[j]), np.linalg.norm(kp0.points[j] - other[mirror[j]]))
+        assert d < 1e-3
+
+
+def test_limb_swaps_exchange_left_and_right(body_model, pair_motion):
+    capture = scene_behind(body_model, pair_motion, DetectorNoise(swap_limb=1.0))
+    cam = capture.frames[0].views["cam0"].camera
+    for kp in capture.frames[0].views["cam0"].keypoints:
+        uv = cam.project(capture.gt_keypoints[0][kp.person_id])
+        mirror = mirror_permutation("body25")
+        for left in limb_groups("body25"):
+            np.testing.assert_allclose(kp.points[left], uv[mirror[left]], atol=1e-3)
+
+
+def test_missed_people(body_model, pair_motion):
+    gone = scene_behind(body_model, pair_motion, DetectorNoise(miss_person=1.0))
+    assert gone.frames[0].views["cam0"].keypoints == []
+
+
+def test_pixel_noise_scales_with_person_height(clean):
+    rng = np.random.default_rng(0)
+    noise = DetectorNoise(pixel_sigma=0.02)
+    errors = []
+    for t, frame in enumerate(clean.frames):
+        for name, view in frame.views.items():
+            gt = clean.gt_keypoints[t]
+            uv = np.stack([view.camera.project(p) for p in gt])
+            heights = person_heights(uv, "body25")
+            render = type("R", (), {"instance": clean.instance[t][name], "depth": clean.depth[t][name]})
+            for _ in range(20):
+                for kp in detect(view.camera, gt, render, "body25", noise, rng):
+                    ok = kp.scores > 0
+                    errors.append(((kp.points - uv[kp.person_id])[ok] / heights[kp.person_id]).reshape(-1))
+    e = np.concatenate(errors)
+    assert len(e) > 3000
+    assert abs(e.std() - 0.02) < 0.002 and abs(e.mean()) < 0.002
+
+
+def test_confidences_lower_when_occluded():
+    noise = DetectorNoise.level("real")
+    rng = np.random.default_rng(0)
+    visible = rng.beta(*noise.score_visible, 5000).mean()
+    occluded = rng.beta(*noise.score_occluded, 5000).mean()
+    assert visible > occluded + 0.2
+
+
+def test_unknown_level_is_refused():
+    with pytest.raises(ValueError, match="unknown detector noise level"):
+        DetectorNoise.level("perfect")
