@@ -6,8 +6,8 @@ from the model's own 24 SMPL joints (rows of its `J_regressor`, also over vertic
 
 - coco17 / coco23: the landmarks of the same name.
 - body25 / skel19: OpenPose names; `Neck` = mid-shoulders, `MidHip` = mid-hips (as OpenPose defines them).
-- shelf14: limbs from the COCO landmarks; `Bottom-Head` = the SMPL `head` joint (top of the neck),
-  `Top-Head` = the crown, as in the Shelf/Campus annotations.
+- shelf14: limbs from the COCO landmarks; `Bottom-Head` = the upper neck (midway between the SMPL
+  `neck` and `head` joints, about chin level), `Top-Head` = the crown, as in the Shelf/Campus annotations.
 - smpl24: the model's joints themselves (not regressed from posed vertices).
 
 For real SMPL topology (6,890 vertices) the landmarks come from public SMPL vertex ids (smplx's
@@ -37,7 +37,7 @@ _SHELF14 = {
     "R-Ankle": ["right_ankle"], "R-Knee": ["right_knee"], "R-Hip": ["right_hip"], "L-Hip": ["left_hip"],
     "L-Knee": ["left_knee"], "L-Ankle": ["left_ankle"], "R-Wrist": ["right_wrist"],
     "R-Elbow": ["right_elbow"], "R-Shoulder": ["right_shoulder"], "L-Shoulder": ["left_shoulder"],
-    "L-Elbow": ["left_elbow"], "L-Wrist": ["left_wrist"], "Bottom-Head": ["smpl:head"],
+    "L-Elbow": ["left_elbow"], "L-Wrist": ["left_wrist"], "Bottom-Head": ["smpl:neck", "smpl:head"],
     "Top-Head": ["head_top"],
 }
 DEFINITIONS: dict[str, dict[str, list[str]]] = {

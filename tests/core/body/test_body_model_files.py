@@ -92,7 +92,8 @@ def test_real_smpl_keypoints_use_documented_vertex_ids(tmp_path, smpl_like_array
     assert torch.allclose(coco[0, 0], out.vertices[0, 332])  # nose: smplx vertex_ids['smplh']['nose']
     shelf = body.keypoints(out.vertices, out.joints, "shelf14")
     assert torch.allclose(shelf[0, 13], out.vertices[0, 411])  # Top-Head
-    assert torch.allclose(shelf[0, 12], body.keypoints(out.vertices, out.joints, "smpl24")[0, 15], atol=0.05)
+    neck, head = body.keypoints(out.vertices, out.joints, "smpl24")[0, [12, 15]]
+    assert torch.allclose(shelf[0, 12], (neck + head) / 2, atol=0.05)  # Bottom-Head: the upper neck
 
 
 def test_user_regressor_file_overrides(tmp_path, smpl_like_arrays):
