@@ -57,6 +57,7 @@ class SalvageSource:
             size = fh.seek(0, 2)
             fh.seek(0)
             reader = StreamReader(fh, emit_chunks=True, record_size_limit=size)
+            intact_to = len(_MAGIC)  # the file is sound up to this byte
             try:
                 for record in reader.records:
                     for rec in _unchunk(record, path):
@@ -66,11 +67,12 @@ class SalvageSource:
                             channels[rec.id] = rec
                         elif isinstance(rec, Message) and rec.channel_id in channels:
                             self._messages.append((rec.log_time, rec.channel_id, rec.data))
+                    intact_to = fh.tell()
                 self.problem = "no damage found by the stream reader"
             except EndOfFile:
-                self.problem = f"the file ends inside a record: truncated at {size} bytes"
+                self.problem = f"the file ends inside the record after byte {intact_to}: truncated at {size} bytes"
             except (McapError, ValueError, KeyError, struct.error) as exc:
-                self.problem = f"unreadable record near byte {fh.tell()} of {size}: {type(exc).__name__}: {exc}"
+                self.problem = f"unreadable record after byte {intact_to} of {size}: {type(exc).__name__}: {exc}"
         if not channels:
             raise BagError(f"{path}: no readable channel in the MCAP file ({self.problem})")
         self._messages.sort(key=lambda m: m[0])  # stable: equal stamps keep file order
@@ -78,8 +80,12 @@ class SalvageSource:
         self._connections = {cid: _connection(ch, schemas.get(ch.schema_id), self) for cid, ch in channels.items()}
         self._typestore = get_typestore(Stores.EMPTY)
         for schema in schemas.values():
-            if schema.encoding == "ros2msg":
+            if schema.encoding != "ros2msg":
+                continue
+            try:
                 self._typestore.register(get_types_from_msg(schema.data.decode("utf-8"), schema.name))
+            except Exception as exc:  # a damaged definition: its topics fail to decode, the others still read
+                log.warning("%s: message definition of %s is unusable: %s", path, schema.name, exc)
         log.info("salvaged %d messages on %d channels from %s", self.message_count, len(channels), path)
 
     @property
