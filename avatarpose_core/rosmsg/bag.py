@@ -13,6 +13,7 @@ import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from numbers import Integral
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal, NamedTuple
@@ -69,8 +70,8 @@ class BagWriter:
         """Create the bag directory and its storage file."""
         if self._writer is not None:
             raise BagError(f"bag {self.path} is already open")
-        writer = Writer(self.path, version=8, storage_plugin=_STORAGE_PLUGINS[self.storage])
         try:
+            writer = Writer(self.path, version=8, storage_plugin=_STORAGE_PLUGINS[self.storage])
             writer.open()
         except Exception as exc:
             raise BagError(f"cannot create bag {self.path}: {exc}") from exc
@@ -116,9 +117,11 @@ class BagWriter:
         qos = qos if qos is not None else default_qos_name(topic, msgtype)
         if qos not in QOS_PROFILES:
             raise BagError(f"bag {self.path}: topic {topic}: unknown QoS {qos!r}; use one of {', '.join(QOS_PROFILES)}")
-        connection = writer.add_connection(
-            topic, msgtype, typestore=self.typestore, offered_qos_profiles=[QOS_PROFILES[qos]]
-        )
+        try:
+            connection = writer.add_connection(
+                topic, msgtype, typestore=self.typestore, offered_qos_profiles=[QOS_PROFILES[qos]])
+        except Exception as exc:
+            raise BagError(f"bag {self.path}: cannot add topic {topic} ({msgtype}): {exc}") from exc
         self._topics[topic] = (connection, msgtype)
 
     def write(self, topic: str, stamp_ns: int, msg: object) -> None:
@@ -127,8 +130,9 @@ class BagWriter:
         A topic not yet added is added with the message's own type and the default QoS for it.
         """
         self._require_open()
-        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, int) or stamp_ns < 0:
+        if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, Integral) or stamp_ns < 0:
             raise BagError(f"bag {self.path}: topic {topic}: stamp must be int nanoseconds >= 0, got {stamp_ns!r}")
+        stamp_ns = int(stamp_ns)
         if topic not in self._topics:
             msgtype = getattr(msg, "__msgtype__", None)
             if msgtype is None:
