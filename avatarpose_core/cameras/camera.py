@@ -7,6 +7,7 @@ of pixel (col, row) is at (u, v) = (col, row), so the image covers [-0.5, W - 0.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -168,9 +169,36 @@ class Camera:
         )
 
     def visible(self, X: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        """(N,) bool: world points (N, 3) in front of the camera and projecting inside the image."""
+        """(N,) bool: world points (N, 3) in front of the camera, inside its field of view and projecting
+        inside the image.
+
+        The field-of-view test matters with distortion: the distortion polynomial folds back beyond its
+        valid range (Panoptic's lenses fold at ~60 degrees off axis), so `project` alone can place a point
+        far outside the view inside the image.
+        """
         X = _as_points(X, 3, "X")
-        return (self.depth(X) > MIN_DEPTH) & self.in_image(self.project(X), margin) & np.isfinite(X).all(1)
+        Xc = self.to_camera(X)
+        z = Xc[:, 2]
+        in_front = (z > MIN_DEPTH) & np.isfinite(X).all(1)
+        r = np.linalg.norm(Xc[:, :2], axis=1) / np.where(in_front, z, 1.0)
+        return in_front & (r <= self.fov_radius) & self.in_image(self.project(X), margin)
+
+    @cached_property
+    def fov_radius(self) -> float:
+        """Largest undistorted normalised radius (tan of the off-axis angle) that can land in the image:
+        a little beyond the image border's radius, and never past the fold of the radial distortion."""
+        w, h = self.width, self.height
+        s = np.linspace(0.0, 1.0, 65)
+        border = np.concatenate([np.stack([s * w, np.zeros_like(s)], 1), np.stack([s * w, np.full_like(s, h)], 1),
+                                 np.stack([np.zeros_like(s), s * h], 1), np.stack([np.full_like(s, w), s * h], 1)])
+        border_radius = np.linalg.norm(self._undistort_normalized(border - 0.5, 50), axis=1).max()
+        k1, k2, _, _, k3 = self.dist
+        r = np.linspace(0.0, 20.0, 20001)
+        slope = 1.0 + 3 * k1 * r**2 + 5 * k2 * r**4 + 7 * k3 * r**6  # d(r * radial(r)) / dr
+        fold = r[np.argmax(slope <= 0)] if (slope <= 0).any() else np.inf
+        if not np.isfinite(border_radius):  # undistortion diverged: the fold lies inside the image
+            return float(fold)
+        return float(min(1.05 * border_radius, fold))
 
     def undistort_points(self, uv: np.ndarray, iterations: int = 20) -> np.ndarray:
         """Distorted pixels (N, 2) -> undistorted pixels (N, 2) under the same K (cv2.undistortPoints, P=K).

@@ -75,7 +75,8 @@ def project_points(X: torch.Tensor, K: torch.Tensor, R: torch.Tensor, t: torch.T
         dist: (..., 5) k1 k2 p1 p2 k3, or None.
     Returns:
         (..., N, 2) pixel coordinates. Depths are clamped at MIN_DEPTH, so points behind the camera
-        give finite but meaningless pixels (mask them with the depth from `world_to_camera`).
+        give finite but meaningless pixels (mask them with the depth from `world_to_camera`), and, as
+        in numpy, points beyond the distortion's fold land at wrong pixels (see `Camera.visible`).
     """
     Xc = world_to_camera(X, R, t)
     z = Xc[..., 2:3].clamp_min(MIN_DEPTH)

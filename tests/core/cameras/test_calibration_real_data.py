@@ -130,3 +130,17 @@ def test_torch_pixel_rays_converge_at_real_image_corners(band1):
     points = (origins + 2.0 * dirs).numpy()
     for i, cam in enumerate(cams.values()):
         assert np.abs(cam.project(points[i]) - corners).max() < 1e-3, cam.name
+
+
+def test_points_beyond_the_distortion_fold_are_not_visible(band1):
+    """Panoptic's k1..k3 fold back at ~62 degrees off axis: a point there projects inside the image,
+    yet lies far outside the field of view."""
+    cams, _ = band1
+    cam = cams["00_03"]
+    angle = np.radians(63.0)
+    X = cam.R.T @ (np.array([np.sin(angle), 0.0, np.cos(angle)]) - cam.t)
+    assert cam.in_image(cam.project(X[None]))[0]
+    assert not cam.visible(X[None])[0]
+    angle = np.radians(25.0)
+    X = cam.R.T @ (np.array([np.sin(angle), 0.0, np.cos(angle)]) - cam.t)
+    assert cam.visible(X[None])[0]
