@@ -234,3 +234,17 @@ def test_unreadable_inputs_give_a_bag_error_naming_the_file(store, tmp_path):
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed")
     with BagReader(bag) as reader:  # bad YAML: the storage file still reads
         assert "metadata.yaml" in reader.damage and reader.topics["/tf_static"].count == 1
+
+
+@pytest.mark.parametrize("distro", ["iron", "jazzy", "kilted"])
+def test_bags_of_other_distros_embed_their_definitions(tmp_path, distro):
+    from avatarpose_core.rosmsg import get_typestore
+
+    store = get_typestore(distro)
+    with BagWriter(tmp_path / "bag", typestore=store) as bag:
+        bag.write("/groundtruth/people", 3, people_msg(store, 3, track_id=9))
+        bag.write("/cam0/image_raw", 4, image_msg(store, 4))
+    with BagReader(tmp_path / "bag") as bag:
+        assert [m.msg.people[0].track_id for m in bag.messages(["/groundtruth/people"])] == [9]
+    assert [m.people[0].track_id for _, _, m in read_with_foxglove(tmp_path / "bag" / "bag.mcap")
+            if hasattr(m, "people")] == [9]
