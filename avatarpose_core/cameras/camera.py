@@ -114,6 +114,7 @@ class Camera:
             raise fail(f"R is not a rotation (orthonormality/determinant error {err:.3g})")
         if err > 1e-12:  # leave exact rotations bit-identical (copies and pickles compare equal)
             R = nearest_rotation(R)
+            R.setflags(write=False)
         t = array(self.t, (3,), "t")
         for label in ("width", "height"):
             value = getattr(self, label)

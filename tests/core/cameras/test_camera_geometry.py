@@ -107,6 +107,8 @@ def test_camera_arrays_are_read_only_and_rotation_is_exact():
     cam = Camera(**{**GOOD, "R": R})
     np.testing.assert_allclose(cam.R @ cam.R.T, np.eye(3), atol=1e-14)
     assert np.abs(cam.R - R).max() < 1e-5
+    for array in (cam.K, cam.dist, cam.R, cam.t, cam.center):
+        assert not array.flags.writeable
     with pytest.raises(ValueError):
         cam.K[0, 0] = 1.0
 
