@@ -7,6 +7,9 @@ detections against it (detector_stats), does the same for a synthetic scene rend
 ("real") detector noise, and prints both side by side, JSON on the last line. `--write` stores the real
 figures in synth/data/shelf_detector_stats.json, which the tests compare the synthetic default against.
 
+Shelf's "spurious" candidates are mostly people its ground truth does not annotate (2.6 candidates per
+joint type per view against 1.7 annotated people), so that figure is reported but not fitted.
+
 Known bias of the comparison: Shelf's hand-annotated hips and shoulders sit elsewhere than OpenPose's
 (and than our body model's regressors), so part of the real "pixel error" is convention, not noise; the
 median is used because outliers from the shelf occluder would otherwise dominate.
@@ -31,7 +34,8 @@ DEFAULT_DATA = REPO_ROOT.parent / "shared" / "data"
 STATS_FILE = Path(__file__).resolve().parent / "data" / "shelf_detector_stats.json"
 #: Figures compared, and the tolerance (absolute) within which the synthetic default must stay.
 TOLERANCES = {
-    "error_median": 0.012,
+    "error_median": 0.006,
+    "error_p90": 0.012,
     "missed_joint_rate": 0.06,
     "swap_rate": 0.03,
     "missed_person_rate": 0.08,
@@ -71,17 +75,13 @@ def real_statistics(data_dir: Path = DEFAULT_DATA) -> dict[str, float]:
     return tally.summary()
 
 
-def synthetic_statistics(level: str = "real", frames: int = 16, seed: int = 0, motion: str | None = None
+def synthetic_statistics(motion: tuple[str, ...], level: str = "real", frames: int = 32, seed: int = 0
                          ) -> dict[str, float]:
-    """The same statistics for a synthetic scene (close-interaction motion) with the given noise level."""
+    """The same statistics for a synthetic scene of `motion` (SceneConfig.motion) with a noise level."""
     from avatarpose_core.synth.scene import SceneConfig, make_scene
 
-    config = SceneConfig(frames=frames, seed=seed, detector_noise=level, skeleton="body25", render_images=False)
-    if motion is not None:
-        config = SceneConfig(frames=frames, seed=seed, detector_noise=level, skeleton="body25",
-                             render_images=False, motion=(motion,))
-    capture = make_scene(config)
-    return capture_statistics(capture)
+    config = SceneConfig(frames=frames, seed=seed, detector_noise=level, skeleton="body25", motion=tuple(motion))
+    return capture_statistics(make_scene(config))
 
 
 def capture_statistics(capture) -> dict[str, float]:
@@ -104,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="shared data folder (default %(default)s)")
     parser.add_argument("--frames", type=int, default=32, help="synthetic frames (default %(default)s)")
+    parser.add_argument("--motion", nargs="+", default=None,
+                        help="synthetic motion (default: the CMU handshake 18_01 + 19_01 from --data)")
     parser.add_argument("--seed", type=int, default=0, help="synthetic scene seed (default %(default)s)")
     parser.add_argument("--write", action="store_true", help=f"store the real figures in {STATS_FILE.name}")
     args = parser.parse_args(argv)
@@ -111,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     real = real_statistics(args.data)
     t_real = time.perf_counter() - t0
-    synth = synthetic_statistics("real", frames=args.frames, seed=args.seed)
+    motion = args.motion or [str(args.data / "cmu_interaction" / f"{take}.bvh") for take in ("18_01", "19_01")]
+    synth = synthetic_statistics(tuple(motion), "real", frames=args.frames, seed=args.seed)
     t_synth = time.perf_counter() - t0 - t_real
     print(f"{'figure':24s} {'real (Shelf)':>14s} {'synthetic':>14s}   joints: {', '.join(LIMB_JOINTS)}")
     for key in real:

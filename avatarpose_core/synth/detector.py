@@ -29,6 +29,8 @@ class DetectorNoise:
     Attributes:
         pixel_sigma: std of the per-axis position noise, as a fraction of the person's image height
             (height = bounding-box height of the projected shoulders, hips, knees, ankles, elbows, wrists).
+        wide_share, wide_factor: this share of joints has `wide_factor` x the noise (a scale mixture: real
+            errors are heavier-tailed than one Gaussian; Shelf's median and 90th percentile need both).
         outlier_rate: share of joints placed far off (uniform direction, distance `outlier_scale` x height
             x U(0.3, 1)), with an outlier confidence.
         outlier_scale: see outlier_rate.
@@ -44,6 +46,8 @@ class DetectorNoise:
     """
 
     pixel_sigma: float = 0.0
+    wide_share: float = 0.0
+    wide_factor: float = 2.5
     outlier_rate: float = 0.0
     outlier_scale: float = 0.3
     miss_joint: float = 0.0
@@ -79,9 +83,9 @@ class DetectorNoise:
 LEVELS: dict[str, DetectorNoise] = {
     "clean": DetectorNoise(),
     "real": DetectorNoise(
-        pixel_sigma=0.026, outlier_rate=0.02, outlier_scale=0.3, miss_joint=0.04, occluded_drop=0.4,
-        occluded_snap=0.2, swap_limb=0.035, miss_person=0.025, min_visible=4,
-        score_visible=(6.5, 2.0), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5)),
+        pixel_sigma=0.022, wide_share=0.3, wide_factor=2.5, outlier_rate=0.01, outlier_scale=0.3,
+        miss_joint=0.02, occluded_drop=0.4, occluded_snap=0.2, swap_limb=0.02, miss_person=0.025,
+        min_visible=4, score_visible=(7.0, 2.0), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5)),
 }
 
 
@@ -168,7 +172,8 @@ def detect(camera: Camera, keypoints: np.ndarray, render: ViewRender, skeleton: 
         by_other = inside[p] & (seen_by != NO_PERSON) & (seen_by != p) & (seen_depth < depth[p])
         by_self = inside[p] & (seen_by == p) & (seen_depth < depth[p] - noise.self_occlusion_margin)
         h = heights[p]
-        points = uv[p] + rng.normal(0.0, noise.pixel_sigma * h, (J, 2))
+        sigma = noise.pixel_sigma * h * np.where(rng.uniform(size=J) < noise.wide_share, noise.wide_factor, 1.0)
+        points = uv[p] + rng.normal(0.0, 1.0, (J, 2)) * sigma[:, None]
         scores = _beta(rng, noise.score_visible, J)
         occluded_scores = _beta(rng, noise.score_occluded, J)
         scores = np.where(by_other | by_self, occluded_scores, scores)

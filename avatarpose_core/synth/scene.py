@@ -163,13 +163,13 @@ def load_motion(config: SceneConfig, body_model):
     for m, bvh in zip(config.motion, is_bvh):
         if bvh and not Path(m).is_file():
             raise SceneError(f"motion file {m} not found")
-    from avatarpose_core.synth.motion import load_bvh_motion, procedural_motion
-
     if all(is_bvh):
+        from avatarpose_core.synth.motion import load_bvh_motion
         return load_bvh_motion([Path(m) for m in config.motion], fps=config.fps, frames=config.frames,
                                start=config.start, seed=config.seed, body_model=body_model)
     if len(config.motion) != 1:
         raise SceneError(f"SceneConfig.motion: give BVH files or one procedural name, got {config.motion}")
+    from avatarpose_core.synth.motion import procedural_motion
     return procedural_motion(config.motion[0], people=config.people, frames=config.frames, fps=config.fps,
                              seed=config.seed, body_model=body_model)
 

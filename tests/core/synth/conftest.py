@@ -33,3 +33,8 @@ def facing_pair(frames: int = 4, gap: float = 0.7) -> Motion:
 @pytest.fixture(scope="session")
 def pair_motion():
     return facing_pair()
+
+
+@pytest.fixture(scope="session")
+def long_pair_motion():
+    return facing_pair(12)
