@@ -7,7 +7,7 @@ transforms. B: batch, V: vertices, J: joints (24), P: pose-corrective basis size
 from __future__ import annotations
 
 import torch
-from smplx.lbs import batch_rigid_transform, batch_rodrigues, blend_shapes, vertices2joints
+from smplx.lbs import batch_rigid_transform, batch_rodrigues
 from torch import Tensor
 
 
@@ -21,7 +21,9 @@ def shaped_vertices(betas: Tensor, v_template: Tensor, shapedirs: Tensor) -> Ten
     Returns:
         (B, V, 3).
     """
-    return v_template + blend_shapes(betas, shapedirs)
+    # A plain (B,K) x (K,3V) product: smplx's einsum is much slower on CPU.
+    offsets = torch.nn.functional.linear(betas, shapedirs.reshape(-1, shapedirs.shape[-1]))
+    return v_template + offsets.reshape(betas.shape[0], -1, 3)
 
 
 def skin_points(points: Tensor, weights: Tensor, transforms: Tensor) -> Tensor:
@@ -38,7 +40,7 @@ def skin_points(points: Tensor, weights: Tensor, transforms: Tensor) -> Tensor:
     if weights.dim() == 2:
         weights = weights.unsqueeze(0).expand(batch, -1, -1)
     blended = torch.matmul(weights, transforms.reshape(batch, num_joints, 16)).reshape(batch, -1, 4, 4)
-    return torch.einsum("bnij,bnj->bni", blended[..., :3, :3], points) + blended[..., :3, 3]
+    return torch.matmul(blended[..., :3, :3], points.unsqueeze(-1)).squeeze(-1) + blended[..., :3, 3]
 
 
 def skin_with_transforms(
@@ -69,7 +71,7 @@ def skin_with_transforms(
     if betas.shape[0] != batch:
         betas = betas.expand(batch, -1)
     v_shaped = shaped_vertices(betas, v_template, shapedirs)
-    rest_joints = vertices2joints(J_regressor, v_shaped)
+    rest_joints = torch.matmul(J_regressor, v_shaped)
     rot_mats = batch_rodrigues(full_pose.reshape(-1, 3)).reshape(batch, -1, 3, 3)
     ident = torch.eye(3, dtype=rot_mats.dtype, device=rot_mats.device)
     if posedirs.shape[0] > 0:

@@ -106,7 +106,7 @@ class BodyModel(torch.nn.Module):
 
     def rest_joints(self, betas: Tensor) -> Tensor:
         """(B, 10) betas -> (B, 24, 3) joints in the zero pose."""
-        return torch.einsum("jv,bvc->bjc", self.J_regressor, self.rest_vertices(betas))
+        return torch.matmul(self.J_regressor, self.rest_vertices(betas))
 
     def forward(self, betas: Tensor, global_orient: Tensor, body_pose: Tensor, transl: Tensor) -> BodyOutput:
         """Pose a batch.
@@ -139,7 +139,7 @@ class BodyModel(torch.nn.Module):
         regressor = getattr(self, REGRESSOR_PREFIX + joint_set, None)
         if regressor is None:
             raise BodyModelError(f"{self.source}: no keypoint regressor for joint set {joint_set!r}")
-        return torch.einsum("jv,bvc->bjc", regressor, vertices)
+        return torch.matmul(regressor, vertices)
 
 
 def _keypoint_regressors(arrays: dict, regressor_path: str | Path | None, source: str) -> dict[str, np.ndarray]:
