@@ -28,6 +28,8 @@ class PersonMesh:
         vertices: (V, 3) posed world vertices. faces: (F, 3).
         canonical: (V, 3) the same vertices in the rest pose (where patterns are evaluated).
         region: (F,) clothing region per face (texture.face_regions). appearance: the person's look.
+        normals: (V, 3) unit vertex normals of the posed mesh; None computes them (pass them when
+            the same pose is drawn into several cameras).
     """
 
     vertices: np.ndarray
@@ -35,6 +37,7 @@ class PersonMesh:
     canonical: np.ndarray
     region: np.ndarray
     appearance: PersonAppearance
+    normals: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -109,8 +112,8 @@ def render_view(camera: Camera, background: BackgroundView, people: list[PersonM
             continue
         instance[mine] = k
         canonical = interpolate(frags, person.faces, person.canonical, face_offset=start, pixels=mine)
-        normals = interpolate(frags, person.faces, vertex_normals(person.vertices, person.faces),
-                              face_offset=start, pixels=mine)
+        vn = person.normals if person.normals is not None else vertex_normals(person.vertices, person.faces)
+        normals = interpolate(frags, person.faces, vn, face_offset=start, pixels=mine)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-9)
         region = person.region[frags.face[mine] - start]
         colour[mine] = lighting.shade(person_albedo(person.appearance, region, canonical), normals)

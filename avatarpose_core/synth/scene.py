@@ -21,6 +21,7 @@ from avatarpose_core.capture import MultiViewFrame, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
 from avatarpose_core.synth.detector import DetectorNoise, detect
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
+from avatarpose_core.synth.raster import vertex_normals
 from avatarpose_core.synth.render import PersonMesh, render_background, render_view
 from avatarpose_core.synth.texture import Lighting, face_regions, make_room, sample_appearances
 
@@ -60,7 +61,7 @@ class SceneConfig:
     fps: float = 30.0
     width: int = 256
     height: int = 192
-    motion: tuple[str, ...] = ("handshake",)
+    motion: tuple[str, ...] = ("hug",)
     start: float | None = None
     distortion: bool = False
     detector_noise: str | DetectorNoise = "real"
@@ -235,7 +236,8 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     model_id = getattr(body_model, "model_id", "")
     for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
         stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
-        meshes = [PersonMesh(posed[p][t], faces, canonical[p], regions[p], appearances[p]) for p in range(P)]
+        meshes = [PersonMesh(posed[p][t], faces, canonical[p], regions[p], appearances[p],
+                             vertex_normals(posed[p][t], faces)) for p in range(P)]
         kp_t = np.stack([keypoints[p][t] for p in range(P)])
         views, inst_t, depth_t = {}, {}, {}
         for c, (name, cam) in enumerate(cameras.items()):
