@@ -39,3 +39,13 @@ def toy_pose(x: float = 0.0, y: float = 0.0, batch: int = 1, requires_grad: bool
     tensors = (torch.zeros(batch, 1), z_up_orient(batch), torch.zeros(batch, 6),
                torch.tensor([[x, y, 0.9]]).repeat(batch, 1))
     return tuple(t.clone().requires_grad_(requires_grad) for t in tensors)
+
+
+@pytest.fixture(scope="module")
+def single_thread():
+    """The avatar tests run tiny tensors, where OpenMP hand-offs cost more than they save (and are
+    badly hurt on a loaded machine): run them on one thread, then restore the setting."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

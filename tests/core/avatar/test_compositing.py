@@ -1,7 +1,10 @@
+import pytest
 import torch
 
 from avatarpose_core.avatar.compositing import (composite_rays, composite_weights, person_opacity, ray_sum,
                                                 sort_samples, transmittance)
+
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 def dense_reference(sigma, delta):

@@ -1,3 +1,4 @@
+import pytest
 import math
 
 import torch
@@ -12,6 +13,8 @@ from avatarpose_core.avatar.field import FieldConfig
 from avatarpose_core.avatar.person import AvatarConfig, PersonAvatar
 from avatarpose_core.avatar.renderer import LayeredRenderer
 from avatarpose_core.avatar.sampler import camera_pixel_rays
+
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 def posed(body, x=0.0, requires_grad=False, bend=0.4):

@@ -1,9 +1,12 @@
+import pytest
 import torch
 from conftest import toy_pose
 from scene_helpers import blob_avatar
 
 from avatarpose_core.avatar.deformer import apply_affine, pose_bodies
 from avatarpose_core.avatar.occupancy import OccupancyConfig, OccupancyGrid, occupancy_from_cache
+
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 def test_grid_starts_around_the_body_and_empty_elsewhere(toy_body):

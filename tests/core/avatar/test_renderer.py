@@ -1,3 +1,4 @@
+import pytest
 import torch
 from conftest import look_at_camera, toy_pose
 from scene_helpers import blob_avatar
@@ -5,6 +6,8 @@ from scene_helpers import blob_avatar
 from avatarpose_core.avatar.deformer import pose_bodies
 from avatarpose_core.avatar.renderer import LayeredRenderer, RendererConfig
 from avatarpose_core.avatar.sampler import SamplerConfig, camera_pixel_rays
+
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 def rays(eye=(3.0, 0.0, 1.0), target=(0.0, 0.0, 0.8)):

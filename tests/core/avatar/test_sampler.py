@@ -1,8 +1,11 @@
+import pytest
 import numpy as np
 import torch
 from conftest import look_at_camera
 
 from avatarpose_core.avatar.sampler import SamplerConfig, camera_pixel_rays, ray_aabb, stratified_samples
+
+pytestmark = pytest.mark.usefixtures("single_thread")
 
 
 def test_ray_aabb_hits_misses_and_starts_inside():
