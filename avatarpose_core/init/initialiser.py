@@ -1,0 +1,187 @@
+"""The initialisation stage as one object: windows of multi-view frames in, tracked SMPL people out.
+
+`Initialiser.process_window` keeps its tracker (track ids, last skeletons) and each person's shape across
+consecutive windows, so a ROS node can feed windows as they arrive. Per window: keypoints are validated
+(NaN, zero score or out-of-image joints are missing) and undistorted, people are associated, triangulated
+and tracked frame by frame, tracks are gap-filled and smoothed within the window, and (with `fit_smpl`)
+SMPL is fitted to each person's joints over the window; shapes of known people stay fixed.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avatarpose_core.cameras.camera import Camera
+from avatarpose_core.capture.frames import MultiViewFrame
+from avatarpose_core.init.association import ViewGeometry, anchor_costs
+from avatarpose_core.init.errors import InitError
+from avatarpose_core.init.fit2d import Fit2DConfig, fit_smpl_to_2d
+from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks
+from avatarpose_core.init.smpl_fit import SMPLFitConfig, fit_smpl_to_joints
+from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
+from avatarpose_core.people import PeopleFrame, PersonPose
+
+log = logging.getLogger(__name__)
+
+SKELETON_JOINTS = {"body25": 25, "coco17": 17}
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """Settings of the initialisation stage (see the module docstring)."""
+    tracker: TrackerConfig = field(default_factory=TrackerConfig)
+    temporal: TemporalConfig = field(default_factory=TemporalConfig)
+    fit_smpl: bool = True
+    smpl_fit: SMPLFitConfig = field(default_factory=SMPLFitConfig)
+    refine_2d: bool = False                 # the paper's "SMPL fitted to 2D" baseline after the 3D fit
+    fit_2d: Fit2DConfig = field(default_factory=Fit2DConfig)
+    image_margin: float = 0.0               # keypoints this far outside the image are dropped (pixels)
+
+
+class Initialiser:
+    """Tracked 3D people (and SMPL fits) from per-view 2D keypoints, window after window."""
+
+    def __init__(self, cameras: dict[str, Camera], config: InitConfig = InitConfig(), body_model=None):
+        if not cameras:
+            raise InitError("Initialiser: no cameras given")
+        for name, cam in cameras.items():
+            if not isinstance(cam, Camera) or cam.name != name:
+                raise InitError(f"Initialiser: camera {name!r} must be a Camera named {name!r}")
+        self.cameras = dict(cameras)
+        self.names = list(cameras)
+        self.config = config
+        if config.fit_smpl and body_model is None:
+            from avatarpose_core.body import load_body_model
+            body_model = load_body_model()
+        self.body_model = body_model
+        self.geometry = ViewGeometry.from_cameras([cameras[n] for n in self.names])
+        self.skeleton: str | None = None
+        self.tracker: MultiPersonTracker | None = None
+        self.betas: dict[int, np.ndarray] = {}
+        self._warned: set[str] = set()
+
+    # --- input ------------------------------------------------------------------------------------
+    def _warn_once(self, key: str, message: str, *args) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            log.warning(message, *args)
+
+    def _view_arrays(self, frame: MultiViewFrame) -> list[np.ndarray]:
+        """Per camera of `self.names`, (P, J, 3) undistorted (u, v, score); missing views are empty."""
+        for name in frame.views:
+            if name not in self.cameras:
+                self._warn_once(f"unknown:{name}", "frame %d: camera %r has no calibration; ignored",
+                                frame.index, name)
+        out = []
+        for name in self.names:
+            view = frame.views.get(name)
+            people = view.keypoints if view is not None else []
+            if not people:
+                out.append(np.zeros((0, SKELETON_JOINTS.get(self.skeleton or "", 0), 3)))
+                continue
+            for person in people:
+                if self.skeleton is None:
+                    if person.skeleton not in SKELETON_JOINTS:
+                        raise InitError(f"frame {frame.index}, camera {name!r}: skeleton {person.skeleton!r} "
+                                        f"is not supported (one of {sorted(SKELETON_JOINTS)})")
+                    self.skeleton = person.skeleton
+                if person.skeleton != self.skeleton or person.num_joints != SKELETON_JOINTS[self.skeleton]:
+                    raise InitError(f"frame {frame.index}, camera {name!r}: keypoints of skeleton "
+                                    f"{person.skeleton!r} ({person.num_joints} joints) in a {self.skeleton} stream")
+            cam = self.cameras[name]
+            if view.camera != cam:
+                raise InitError(f"frame {frame.index}, camera {name!r}: the view's camera differs from the "
+                                f"calibration the initialiser was built with")
+            a = np.stack([p.as_array() for p in people]).astype(np.float64)         # (P, J, 3)
+            uv = a[..., :2].reshape(-1, 2)
+            ok = np.isfinite(uv).all(1) & (a[..., 2].reshape(-1) > 0)
+            ok[ok] &= cam.in_image(uv[ok], margin=-self.config.image_margin)
+            und = np.full_like(uv, np.nan)
+            if ok.any():
+                und[ok] = cam.undistort_points(uv[ok]) if cam.has_distortion else uv[ok]
+            a[..., :2] = und.reshape(a.shape[:2] + (2,))
+            a[..., 2] = np.where(ok.reshape(a.shape[:2]), a[..., 2], 0.0)
+            out.append(a)
+        return out
+
+    # --- processing ---------------------------------------------------------------------------------
+    def process_window(self, frames: list[MultiViewFrame]) -> list[PeopleFrame]:
+        """Process consecutive frames (a window); returns one PeopleFrame per input frame."""
+        if not frames:
+            return []
+        views = [self._view_arrays(f) for f in frames]
+        if self.skeleton is None:                        # nobody seen yet: nothing to track
+            return [PeopleFrame(f.index, f.stamp_ns, []) for f in frames]
+        J = SKELETON_JOINTS[self.skeleton]
+        views = [[v if v.shape[1] == J else np.zeros((0, J, 3)) for v in vs] for vs in views]
+        if self.tracker is None:
+            self.tracker = MultiPersonTracker(self.geometry, J, self.config.tracker)
+        estimates = [self.tracker.step(f.index, vs) for f, vs in zip(frames, views)]
+        seq = clean_tracks(collect_tracks(estimates, J), self.config.temporal)
+        fits = self._fit(seq, views) if self.config.fit_smpl and len(seq.track_ids) else {}
+        out = []
+        for k, frame in enumerate(frames):
+            people = []
+            for t in np.nonzero(seq.present[:, k])[0]:
+                tid = int(seq.track_ids[t])
+                joints = seq.joints[t, k]
+                if not np.isfinite(joints).any():
+                    continue
+                conf = float(np.clip(seq.confidence[t, k], 0.0, 1.0))
+                if tid in fits:
+                    fit, row = fits[tid]
+                    people.append(PersonPose(tid, fit.betas[row], fit.global_orient[row, k], fit.body_pose[row, k],
+                                             fit.transl[row, k], fit.joints[row, k], self.skeleton, conf,
+                                             self.body_model.model_id))
+                else:
+                    people.append(PersonPose(tid, np.zeros(10), np.zeros(3), np.zeros(69),
+                                             np.nanmean(joints, axis=0), joints, self.skeleton, conf, ""))
+            out.append(PeopleFrame(frame.index, frame.stamp_ns, people))
+        return out
+
+    def _fit(self, seq, views) -> dict[int, tuple]:
+        """SMPL fits of the window's tracks: {track id: (SMPLFit, row)}; known people keep their shape."""
+        fits: dict[int, tuple] = {}
+        known = [t for t, tid in enumerate(seq.track_ids) if int(tid) in self.betas]
+        new = [t for t, tid in enumerate(seq.track_ids) if int(tid) not in self.betas]
+        for rows, fixed in ((known, True), (new, False)):
+            if not rows:
+                continue
+            X = seq.joints[rows]
+            W = np.isfinite(X).all(-1).astype(np.float64)
+            betas = np.stack([self.betas[int(seq.track_ids[t])] for t in rows]) if fixed else None
+            cfg = self.config.smpl_fit
+            if fixed:
+                cfg = SMPLFitConfig(**{**cfg.__dict__, "fit_shape": False})
+            fit = fit_smpl_to_joints(self.body_model, X, W, self.skeleton, cfg, betas=betas)
+            if self.config.refine_2d:
+                fit = fit_smpl_to_2d(self.body_model, [self.cameras[n] for n in self.names],
+                                     self._track_keypoints(seq, rows, views), self.skeleton, fit,
+                                     self.config.fit_2d, undistorted=True)
+            for r, t in enumerate(rows):
+                tid = int(seq.track_ids[t])
+                self.betas.setdefault(tid, fit.betas[r].copy())
+                fits[tid] = (fit, r)
+        return fits
+
+    def _track_keypoints(self, seq, rows, views) -> np.ndarray:
+        """(P, F, V, J, 3) 2D keypoints of each track: the detection nearest its projected joints."""
+        J, V, F = seq.joints.shape[2], len(self.names), seq.joints.shape[1]
+        out = np.zeros((len(rows), F, V, J, 3))
+        cfg = self.config.tracker.association
+        for r, t in enumerate(rows):
+            for f in range(F):
+                X = seq.joints[t, f]
+                if not np.isfinite(X).any():
+                    continue
+                for v in range(V):
+                    people = views[f][v]
+                    if len(people) == 0:
+                        continue
+                    cost = anchor_costs(self.geometry, v, X[None], people, cfg)[0]
+                    p = int(np.argmin(cost))
+                    if cost[p] < cfg.anchor_threshold:
+                        out[r, f, v] = people[p]
+        return out

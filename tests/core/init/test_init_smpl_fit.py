@@ -1,0 +1,88 @@
+"""SMPL fits to 3D joints and to 2D keypoints, on people generated with the body model itself."""
+import numpy as np
+import pytest
+import torch
+
+from avatarpose_core.body import load_body_model
+from avatarpose_core.init.fit2d import fit_smpl_to_2d
+from avatarpose_core.init.keypoint_skinning import KeypointSkinner
+from avatarpose_core.init.smpl_fit import ZERO_POSE_JOINTS, SMPLFitConfig, fit_smpl_to_joints, kabsch
+
+from .rig import observe, ring
+
+
+@pytest.fixture(scope="module")
+def model():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)          # tiny batches: threading only costs on a shared 2-core machine
+    yield load_body_model()
+    torch.set_num_threads(threads)
+
+
+def smpl_people(model, P=2, F=8, seed=0):
+    """P people over F frames, smooth motion, standing upright in the Z-up world; (params, body25 joints)."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.linspace(0, 1, F)
+    betas = torch.randn(P, 10, generator=g) * 0.8
+    go = (torch.tensor([[np.pi / 2, 0, 0]]) + 0.2 * torch.randn(P, 1, 3, generator=g)
+          + 0.3 * t[None, :, None] * torch.tensor([0, 0, 1.0])).reshape(P * F, 3)
+    bp = 0.3 * torch.randn(P, 1, 69, generator=g) * torch.ones(P, F, 1) + 0.05 * t[None, :, None]
+    for j in ZERO_POSE_JOINTS:
+        bp[..., 3 * (j - 1):3 * j] = 0.0
+    tr = (torch.tensor([[-0.6, 0.0, 1.0], [0.6, 0.0, 1.0]])[:P, None] + 0.1 * t[None, :, None]).reshape(P * F, 3)
+    with torch.no_grad():
+        out = model(betas.repeat_interleave(F, 0), go, bp.reshape(P * F, 69), tr)
+        kp = model.keypoints(out.vertices, out.joints, "body25").reshape(P, F, 25, 3).double().numpy()
+    return betas.numpy(), kp
+
+
+def test_keypoint_skinner_matches_mesh_regression(model):
+    g = torch.Generator().manual_seed(3)
+    x = [torch.randn(4, 10, generator=g), torch.randn(4, 3, generator=g), 0.4 * torch.randn(4, 69, generator=g),
+         torch.randn(4, 3, generator=g)]
+    out = model(*x)
+    for joint_set in ("body25", "coco17"):
+        ref = model.keypoints(out.vertices, out.joints, joint_set)
+        assert torch.allclose(KeypointSkinner(model, joint_set)(*x), ref, atol=1e-5)
+
+
+def test_kabsch_recovers_rotation():
+    rng = np.random.default_rng(0)
+    src = rng.normal(size=(2, 6, 3))
+    from scipy.spatial.transform import Rotation
+    R = Rotation.from_rotvec([[0.3, -1.0, 2.0], [0, 0, 0.5]]).as_matrix()
+    dst = np.einsum("bij,bnj->bni", R, src) + [[[1, 2, 3]], [[0, 0, 0]]]
+    Rf, tf = kabsch(src, dst, np.ones((2, 6)))
+    np.testing.assert_allclose(Rf, R, atol=1e-9)
+    np.testing.assert_allclose(tf, [[1, 2, 3], [0, 0, 0]], atol=1e-9)
+
+
+def test_fit_to_noisy_joints_with_missing(model):
+    betas, kp = smpl_people(model)
+    rng = np.random.default_rng(0)
+    noisy = kp + rng.normal(scale=0.01, size=kp.shape)
+    w = np.ones(kp.shape[:3])
+    noisy[0, 3, 4] = np.nan                              # a missing wrist
+    w[1, :, 19:] = 0.0                                    # feet never seen for person 1
+    fit = fit_smpl_to_joints(model, noisy, w, "body25")
+    err = np.linalg.norm(fit.joints - kp, axis=-1)
+    seen = (w > 0) & np.isfinite(noisy).all(-1)
+    assert err[seen].mean() < 0.015, err[seen].mean()     # 1 cm noise per joint, smoothed
+    assert err[1, :, 19:].mean() < 0.12                   # unseen toes/heels stay within a foot length
+    assert fit.betas.shape == (2, 10) and fit.body_pose.shape == (2, 8, 69)
+    assert np.isfinite(fit.error).all()
+    # shapes fixed when known: betas returned unchanged
+    fixed = fit_smpl_to_joints(model, noisy, w, "body25", SMPLFitConfig(fit_shape=False, pose_iterations=10),
+                               betas=fit.betas)
+    np.testing.assert_allclose(fixed.betas, fit.betas, atol=1e-6)
+
+
+def test_fit_to_2d_improves_a_perturbed_start(model):
+    _, kp = smpl_people(model, P=1, F=4, seed=1)
+    cams = ring(4)
+    kp2d = np.stack([np.stack([observe(c, kp[0, f]) for c in cams]) for f in range(4)])[None]   # (1,4,4,25,3)
+    start = fit_smpl_to_joints(model, kp + 0.03, np.ones(kp.shape[:3]), "body25")               # 3 cm off
+    err0 = np.linalg.norm(start.joints - kp, axis=-1).mean()
+    fit = fit_smpl_to_2d(model, cams, kp2d, "body25", start)
+    err1 = np.linalg.norm(fit.joints - kp, axis=-1).mean()
+    assert err0 > 0.025 and err1 < 0.5 * err0, (err0, err1)
