@@ -27,6 +27,14 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _procedural_names() -> tuple[str, ...]:
+    try:
+        from avatarpose_core.synth.motion import PROCEDURAL_MOTIONS
+    except ImportError:  # the motion module predates its procedural half
+        return ()
+    return tuple(PROCEDURAL_MOTIONS)
+
+
 def build_parser() -> argparse.ArgumentParser:
     d = SceneConfig()
     p = argparse.ArgumentParser(
@@ -34,14 +42,15 @@ def build_parser() -> argparse.ArgumentParser:
         description="Render a synthetic multi-camera capture of people in close interaction: RGB images, "
                     "union masks, detector-like 2D keypoints, calibration and SMPL ground truth.")
     p.add_argument("--motion", nargs="+", default=list(d.motion), metavar="M",
-                   help="BVH files, one per person (e.g. CMU 18_01.bvh 19_01.bvh), or one procedural motion name")
+                   help="BVH files, one per person (e.g. CMU 18_01.bvh 19_01.bvh), or one procedural motion name"
+                        f" ({', '.join(_procedural_names())})")
     p.add_argument("--people", type=int, default=d.people, help="people (procedural motions only)")
     p.add_argument("--cameras", type=int, default=d.cameras, help="cameras on the ring")
     p.add_argument("--frames", type=int, default=d.frames, help="frames to render")
     p.add_argument("--fps", type=float, default=d.fps, help="frame rate of the capture")
     p.add_argument("--start", type=float, default=None,
-                   help="start time in the motion, seconds (default: window centred on the closest contact)")
-    p.add_argument("--size", type=_size, default=(d.width, d.height), metavar="WxH", help="image size")
+                   help="start time in the motion, seconds (None: the window is centred on the closest contact)")
+    p.add_argument("--size", type=_size, default=f"{d.width}x{d.height}", metavar="WxH", help="image size")
     p.add_argument("--skeleton", choices=SKELETONS, default=d.skeleton, help="keypoint format of the detector")
     p.add_argument("--detector-noise", choices=sorted(LEVELS), default=d.detector_noise,
                    help="detector model: 'real' is calibrated on Shelf's OpenPose detections, 'clean' is exact")
