@@ -13,9 +13,10 @@ Barycentrics are perspective-correct (interpolated as b_i / z_i, renormalised), 
 interpolated with them are those of the 3D surface point seen by the pixel.
 
 Lens distortion: vertices are projected with distortion and triangles drawn with straight edges in the
-distorted image. This is exact at the vertices and good for small distortion and small triangles (an
-edge of a 5 cm body triangle at 3 m covers ~4 px at 256x192; its midpoint moves by well under 0.1 px
-for |k1| <= 0.1). Triangles with a vertex behind the near plane, or beyond `max_radius` in normalised
+distorted image. This is exact at the vertices and good for small triangles (measured: a 5 cm body
+edge at 3 m spans ~3.5 px at 256x192, and with k1 = -0.15 near the image corner the projected midpoint
+is 0.002 px off the straight edge; a distorted sphere's silhouette matches ray casting but for
+boundary pixels, see the tests). Triangles with a vertex behind the near plane, or beyond `max_radius` in normalised
 coordinates (where the distortion polynomial folds back), are dropped rather than clipped: callers
 subdivide large surfaces (the room of `texture.make_room`).
 """

@@ -96,3 +96,26 @@ def test_vertex_normals_of_a_sphere_point_outwards():
     v = np.asarray(m.vertices)
     cos = np.einsum("ij,ij->i", n, v / np.linalg.norm(v, axis=1, keepdims=True))
     assert cos.min() > 0.99
+
+
+@pytest.mark.parametrize("centre", [(0.0, 0.0, 3.0), (1.3, 0.9, 3.0)])
+def test_distorted_silhouette_matches_ray_casting(centre):
+    # A sphere seen through a strongly distorted lens: the rasterised silhouette (vertices projected with
+    # distortion, straight edges) equals the exact one from undistorted pixel rays, up to boundary pixels.
+    import trimesh
+    K = np.array([[220.0, 0, 127.5], [0, 220.0, 95.5], [0, 0, 1]])
+    cam = Camera("cam0", K, np.array([-0.15, 0.05, 1e-3, -1e-3, 0.0]), np.eye(3), np.zeros(3), 256, 192)
+    m = trimesh.creation.icosphere(subdivisions=4)
+    centre = np.array(centre)
+    uv, z, ok = project_vertices(cam, np.asarray(m.vertices) * 0.4 + centre)
+    frags = rasterize(uv, z, np.asarray(m.faces), 256, 192, valid=ok)
+    rows, cols = np.mgrid[0:192, 0:256]
+    origin, d = cam.rays(np.stack([cols.ravel(), rows.ravel()], 1).astype(float))
+    oc = origin - centre
+    b = (d * oc).sum(1)
+    truth = ((b * b - (oc * oc).sum(1) + 0.16) >= 0).reshape(192, 256)
+    wrong = truth != frags.covered
+    assert truth.sum() > 2000 and wrong.sum() < 0.005 * truth.sum()
+    import cv2
+    edge = cv2.morphologyEx(truth.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+    assert not (wrong & ~edge).any()

@@ -1,0 +1,49 @@
+"""`python -m avatarpose_core.synth` and the speed benchmark, run in-process."""
+import json
+
+import pytest
+
+from avatarpose_core.synth.__main__ import build_parser, main
+
+
+def test_help_documents_every_option_and_its_default(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    for option in ("--motion", "--people", "--cameras", "--frames", "--fps", "--start", "--size",
+                   "--detector-noise", "--mask-errors", "--distortion", "--seed", "--out", "--bag"):
+        assert option in text
+    assert "default: 30.0" in text and "default: real" in text
+    args = build_parser().parse_args(["--size", "320x240"])
+    assert args.size == (320, 240) and args.fps == 30.0 and args.detector_noise == "real"
+
+
+def test_cli_writes_folder_and_bag(tmp_path, capsys):
+    rc = main(["--motion", "hug", "--cameras", "2", "--frames", "2", "--size", "64x48", "--seed", "1",
+               "--out", str(tmp_path / "folder"), "--bag", str(tmp_path / "bag")])
+    assert rc == 0
+    assert (tmp_path / "folder" / "images" / "cam1" / "000001.png").is_file()
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()
+    out = capsys.readouterr().out
+    assert "2 people, 2 cameras, 2 frames at 64x48" in out and "total" in out
+
+
+def test_cli_errors_name_the_problem(tmp_path, capsys):
+    assert main(["--motion", "hug", "--frames", "2"]) == 2
+    assert "--out" in capsys.readouterr().err
+    (tmp_path / "taken").mkdir()
+    assert main(["--out", str(tmp_path / "taken")]) == 2
+    assert "exists already" in capsys.readouterr().err
+    assert main(["--motion", str(tmp_path / "a.bvh"), str(tmp_path / "b.bvh"), "--out", str(tmp_path / "x")]) == 1
+    assert "a.bvh not found" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(SystemExit):
+        main(["--size", "big", "--out", str(tmp_path / "y")])
+
+
+def test_speed_bench_prints_json_last(capsys):
+    from avatarpose_core.bench.synth_speed import main as bench
+    assert bench(["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["within_budget"] and result["coverage_agreement"] > 0.99
+    assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0
