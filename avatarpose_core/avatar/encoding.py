@@ -56,8 +56,8 @@ class HashGridConfig:
             raise ValueError(f"HashGridConfig.levels must be in [1, 64], got {self.levels}")
         if not 1 <= self.features_per_level <= 64:
             raise ValueError(f"HashGridConfig.features_per_level must be in [1, 64], got {self.features_per_level}")
-        if not 4 <= self.log2_hashmap_size <= 30:
-            raise ValueError(f"HashGridConfig.log2_hashmap_size must be in [4, 30], got {self.log2_hashmap_size}")
+        if not 4 <= self.log2_hashmap_size <= 24:
+            raise ValueError(f"HashGridConfig.log2_hashmap_size must be in [4, 24], got {self.log2_hashmap_size}")
         if self.base_resolution < 1:
             raise ValueError(f"HashGridConfig.base_resolution must be >= 1, got {self.base_resolution}")
         if not self.per_level_scale >= 1.0:

@@ -1,16 +1,24 @@
-// Fused multiresolution hash-grid encoding on CPU: forward and backward, OpenMP over samples.
+// Fused multiresolution hash-grid encoding on CPU: forward and backward, OpenMP over sample blocks.
 //
-// Plain C ABI (called through ctypes), no torch headers: the whole file compiles in about a second.
-// Conventions are those of avatarpose_core/avatar/hash_kernels.py. The backward avoids atomics: thread 0
-// accumulates into the output gradient, every other thread into a private buffer of the table's size,
-// and the buffers are summed into the output at the end (in parallel over rows).
+// Plain C ABI (called through ctypes), no torch headers: the file compiles in about a second.
+// Conventions are those of avatarpose_core/avatar/hash_kernels.py.
+// Speed: samples are processed in blocks, level by level inside a block, so each inner loop reads one
+// level's table and has no branches: the compiler vectorises it (gathers) with -march=native.
+// The backward avoids atomics: thread 0 accumulates into the output gradient, every other thread into a
+// private buffer the size of the table (kept between calls), summed into the output at the end.
 #include <omp.h>
 
-#include <cmath>
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
+#ifndef HASHGRID_BLOCK
+#define HASHGRID_BLOCK 2048
+#endif
+
 namespace {
+
+constexpr int64_t kBlock = HASHGRID_BLOCK;
 
 struct Grid {
   const int64_t* res;      // (L,) cells per axis
@@ -20,64 +28,144 @@ struct Grid {
   uint32_t hash_mask;      // hashmap_size - 1 (a power of two)
 };
 
-// The 8 corner rows of one point on one level and its per-axis factors w1[d] = {1 - f_d, f_d}.
+// Cell of x on a level of `res` cells (x clamped to [0, 1]; NaN reads as 0, so rows stay in range) and
+// the per-axis factors w1[d][b]: {1 - f_d, f_d}.
 template <typename T>
-struct Corners {
-  int64_t rows[8];
-  T w1[3][2];
-};
+inline void locate(const T* x, T r, int32_t cmax, uint32_t c[3], T w1[3][2]) {
+  for (int d = 0; d < 3; ++d) {
+    T xd = x[d] > T(0) ? x[d] : T(0);
+    xd = xd < T(1) ? xd : T(1);
+    const T pos = xd * r;
+    int32_t ci = static_cast<int32_t>(pos);  // pos >= 0, so truncation is floor
+    ci = ci < cmax ? ci : cmax;
+    c[d] = static_cast<uint32_t>(ci);
+    const T f = pos - T(ci);
+    w1[d][0] = T(1) - f;
+    w1[d][1] = f;
+  }
+}
+
+// Row (within its level) of corner k of cell c.
+template <bool HASHED>
+inline uint32_t corner_row(const uint32_t c[3], int k, uint32_t stride, uint32_t mask) {
+  const uint32_t a = c[0] + (k & 1), b = c[1] + ((k >> 1) & 1), e = c[2] + ((k >> 2) & 1);
+  if (HASHED) return (a ^ (b * 2654435761u) ^ (e * 805459861u)) & mask;
+  return a + stride * (b + stride * e);
+}
 
 template <typename T>
-inline void locate(const Grid& g, int64_t level, const T* x, Corners<T>& c) {
-  const int64_t res = g.res[level];
-  int64_t cell[3];
-  for (int d = 0; d < 3; ++d) {
-    T xd = x[d] > T(0) ? x[d] : T(0);  // clamp to [0, 1]; NaN reads as 0, so rows stay in range
-    xd = xd < T(1) ? xd : T(1);
-    const T pos = xd * T(res);
-    int64_t ci = static_cast<int64_t>(std::floor(pos));
-    ci = ci < res - 1 ? ci : res - 1;
-    cell[d] = ci;
-    const T f = pos - T(ci);
-    c.w1[d][0] = T(1) - f;
-    c.w1[d][1] = f;
-  }
-  const int64_t off = g.offsets[level];
-  if (g.hashed[level]) {
+inline T corner_weight(const T w1[3][2], int k) {
+  return w1[0][k & 1] * w1[1][(k >> 1) & 1] * w1[2][(k >> 2) & 1];
+}
+
+// FT > 0 fixes the feature count at compile time (only F = 2, the common case, is specialised: each
+// specialisation costs build time); FT == 0 reads it at run time.
+// out[i * out_stride + f] = interpolated features of sample i on one level, for i in [begin, end).
+template <typename T, int FT, bool HASHED>
+void level_forward(const T* __restrict x, const T* __restrict lt, T* __restrict out, int64_t begin, int64_t end,
+                   int64_t out_stride, int64_t res, uint32_t mask, int64_t f_runtime) {
+  const int64_t F = FT > 0 ? FT : f_runtime;
+  const T r = T(res);
+  const int32_t cmax = static_cast<int32_t>(res - 1);
+  const uint32_t stride = static_cast<uint32_t>(res + 1);
+  for (int64_t i = begin; i < end; ++i) {
+    uint32_t c[3];
+    T w1[3][2];
+    locate(x + 3 * i, r, cmax, c, w1);
+    T acc[FT > 0 ? FT : 64];
+    for (int64_t f = 0; f < F; ++f) acc[f] = T(0);
+#pragma GCC unroll 8
     for (int k = 0; k < 8; ++k) {
-      const uint32_t h = static_cast<uint32_t>(cell[0] + (k & 1)) ^
-                         static_cast<uint32_t>(cell[1] + ((k >> 1) & 1)) * 2654435761u ^
-                         static_cast<uint32_t>(cell[2] + ((k >> 2) & 1)) * 805459861u;
-      c.rows[k] = off + (h & g.hash_mask);
+      const uint32_t row = corner_row<HASHED>(c, k, stride, mask);
+      const T w = corner_weight(w1, k);
+      for (int64_t f = 0; f < F; ++f) acc[f] += w * lt[row * F + f];
     }
-  } else {
-    const int64_t s = res + 1;
+    for (int64_t f = 0; f < F; ++f) out[i * out_stride + f] = acc[f];
+  }
+}
+
+// gx[i - begin][d] += d(sum_f go[i, f] * out[i, f]) / dx_d on one level (before the clamp mask).
+template <typename T, int FT, bool HASHED>
+void level_grad_x(const T* __restrict x, const T* __restrict lt, const T* __restrict go, T (*__restrict gx)[3],
+                  int64_t begin, int64_t end, int64_t go_stride, int64_t res, uint32_t mask, int64_t f_runtime) {
+  const int64_t F = FT > 0 ? FT : f_runtime;
+  const T r = T(res);
+  const int32_t cmax = static_cast<int32_t>(res - 1);
+  const uint32_t stride = static_cast<uint32_t>(res + 1);
+  for (int64_t i = begin; i < end; ++i) {
+    uint32_t c[3];
+    T w1[3][2];
+    locate(x + 3 * i, r, cmax, c, w1);
+    T g0 = T(0), g1 = T(0), g2 = T(0);
+#pragma GCC unroll 8
     for (int k = 0; k < 8; ++k) {
-      c.rows[k] = off + (cell[0] + (k & 1)) + s * ((cell[1] + ((k >> 1) & 1)) + s * (cell[2] + ((k >> 2) & 1)));
+      const int b0 = k & 1, b1 = (k >> 1) & 1, b2 = (k >> 2) & 1;
+      const uint32_t row = corner_row<HASHED>(c, k, stride, mask);
+      T s = T(0);
+      for (int64_t f = 0; f < F; ++f) s += lt[row * F + f] * go[i * go_stride + f];
+      // d w / d f_d = (+1 or -1) * product of the other two axis factors.
+      g0 += (b0 ? s : -s) * (w1[1][b1] * w1[2][b2]);
+      g1 += (b1 ? s : -s) * (w1[2][b2] * w1[0][b0]);
+      g2 += (b2 ? s : -s) * (w1[0][b0] * w1[1][b1]);
+    }
+    gx[i - begin][0] += g0 * r;
+    gx[i - begin][1] += g1 * r;
+    gx[i - begin][2] += g2 * r;
+  }
+}
+
+// Scatter the gradient of one level into its table gradient `lg`: corner rows and weights are computed in
+// a vectorisable loop, then added in a scalar one (rows may repeat, so that part cannot be vectorised).
+template <typename T, int FT, bool HASHED>
+void level_grad_table(const T* __restrict x, const T* __restrict go, T* __restrict lg, int64_t begin, int64_t end,
+                      int64_t go_stride, int64_t res, uint32_t mask, int64_t f_runtime, uint32_t (*__restrict rows)[8],
+                      T (*__restrict weights)[8]) {
+  const int64_t F = FT > 0 ? FT : f_runtime;
+  const T r = T(res);
+  const int32_t cmax = static_cast<int32_t>(res - 1);
+  const uint32_t stride = static_cast<uint32_t>(res + 1);
+  for (int64_t i = begin; i < end; ++i) {
+    uint32_t c[3];
+    T w1[3][2];
+    locate(x + 3 * i, r, cmax, c, w1);
+#pragma GCC unroll 8
+    for (int k = 0; k < 8; ++k) {
+      rows[i - begin][k] = corner_row<HASHED>(c, k, stride, mask);
+      weights[i - begin][k] = corner_weight(w1, k);
+    }
+  }
+  for (int64_t i = begin; i < end; ++i) {
+    const T* g = go + i * go_stride;
+    for (int k = 0; k < 8; ++k) {
+      T* dst = lg + rows[i - begin][k] * F;
+      const T w = weights[i - begin][k];
+      for (int64_t f = 0; f < F; ++f) dst[f] += w * g[f];
     }
   }
 }
 
-// FT > 0 fixes the feature count at compile time (unrolled inner loops); FT == 0 reads it at run time.
 template <typename T, int FT>
 void forward_impl(const T* x, const T* table, T* out, int64_t n, int64_t f_runtime, const Grid& g, int threads) {
   const int64_t F = FT > 0 ? FT : f_runtime;
+  const int64_t blocks = (n + kBlock - 1) / kBlock;
+  threads = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(threads, blocks)));  // no idle wake-ups
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (int64_t i = 0; i < n; ++i) {
-    const T* xi = x + 3 * i;
-    T* oi = out + i * g.levels * F;
-    Corners<T> c;
+  for (int64_t blk = 0; blk < blocks; ++blk) {
+    const int64_t begin = blk * kBlock, end = std::min(n, begin + kBlock);
     for (int64_t l = 0; l < g.levels; ++l) {
-      locate(g, l, xi, c);
-      T* o = oi + l * F;
-      for (int64_t f = 0; f < F; ++f) o[f] = T(0);
-      for (int k = 0; k < 8; ++k) {
-        const T w = c.w1[0][k & 1] * c.w1[1][(k >> 1) & 1] * c.w1[2][(k >> 2) & 1];
-        const T* row = table + c.rows[k] * F;
-        for (int64_t f = 0; f < F; ++f) o[f] += w * row[f];
-      }
+      const T* lt = table + g.offsets[l] * F;
+      T* o = out + l * F;
+      if (g.hashed[l]) level_forward<T, FT, true>(x, lt, o, begin, end, g.levels * F, g.res[l], g.hash_mask, F);
+      else level_forward<T, FT, false>(x, lt, o, begin, end, g.levels * F, g.res[l], g.hash_mask, F);
     }
   }
+}
+
+// Per-thread gradient buffers, kept per calling thread so that repeated calls do not page-fault anew.
+template <typename T>
+std::vector<T>& scratch() {
+  static thread_local std::vector<T> buffer;
+  return buffer;
 }
 
 template <typename T, int FT>
@@ -85,60 +173,60 @@ void backward_impl(const T* x, const T* table, const T* grad_out, T* grad_table,
                    int64_t f_runtime, int64_t rows, const Grid& g, int threads) {
   const int64_t F = FT > 0 ? FT : f_runtime;
   const int64_t size = rows * F;
-  std::vector<std::vector<T>> private_grads(threads > 1 ? threads - 1 : 0);
-  std::vector<T*> grads(threads, grad_table);
-  int used_threads = 1;
+  const int64_t blocks = (n + kBlock - 1) / kBlock;
+  threads = static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(threads, blocks)));
+  std::vector<T>& buffer = scratch<T>();
+  if (grad_table != nullptr && threads > 1 && buffer.size() < static_cast<size_t>((threads - 1) * size)) {
+    buffer.assign(static_cast<size_t>((threads - 1) * size), T(0));
+  }
+  const int64_t go_stride = g.levels * F;
 #pragma omp parallel num_threads(threads)
   {
     const int t = omp_get_thread_num();
-#pragma omp single
-    used_threads = omp_get_num_threads();
+    const int used = omp_get_num_threads();
+    std::vector<uint32_t> rows_block(kBlock * 8);  // per-thread block scratch (on the heap: thread stacks
+    std::vector<T> weights_block(kBlock * 8);      // may be small)
+    std::vector<T> gx_block(kBlock * 3);
+    auto rows = reinterpret_cast<uint32_t(*)[8]>(rows_block.data());
+    auto weights = reinterpret_cast<T(*)[8]>(weights_block.data());
+    auto gx = reinterpret_cast<T(*)[3]>(gx_block.data());
+    T* my_grad = grad_table;
     if (grad_table != nullptr && t > 0) {
-      private_grads[t - 1].assign(size, T(0));  // first touch by its owner thread
-      grads[t] = private_grads[t - 1].data();
+      my_grad = buffer.data() + (t - 1) * size;
+      std::fill(my_grad, my_grad + size, T(0));
     }
-    T* my_grad = grads[t];
 #pragma omp for schedule(static)
-    for (int64_t i = 0; i < n; ++i) {
-      const T* xi = x + 3 * i;
-      T gx[3] = {T(0), T(0), T(0)};
-      Corners<T> c;
+    for (int64_t blk = 0; blk < blocks; ++blk) {
+      const int64_t begin = blk * kBlock, end = std::min(n, begin + kBlock);
+      std::fill(gx_block.begin(), gx_block.end(), T(0));
       for (int64_t l = 0; l < g.levels; ++l) {
-        locate(g, l, xi, c);
-        const T* go = grad_out + (i * g.levels + l) * F;
-        T gf[3] = {T(0), T(0), T(0)};  // d loss / d fraction on this level
-        for (int k = 0; k < 8; ++k) {
-          const int b0 = k & 1, b1 = (k >> 1) & 1, b2 = (k >> 2) & 1;
-          if (my_grad != nullptr) {
-            const T w = c.w1[0][b0] * c.w1[1][b1] * c.w1[2][b2];
-            T* gr = my_grad + c.rows[k] * F;
-            for (int64_t f = 0; f < F; ++f) gr[f] += w * go[f];
-          }
-          if (grad_x != nullptr) {
-            const T* row = table + c.rows[k] * F;
-            T s = T(0);
-            for (int64_t f = 0; f < F; ++f) s += row[f] * go[f];
-            // d w / d f_d = (+1 or -1) * product of the other two axis factors.
-            gf[0] += (b0 ? T(1) : T(-1)) * c.w1[1][b1] * c.w1[2][b2] * s;
-            gf[1] += (b1 ? T(1) : T(-1)) * c.w1[2][b2] * c.w1[0][b0] * s;
-            gf[2] += (b2 ? T(1) : T(-1)) * c.w1[0][b0] * c.w1[1][b1] * s;
-          }
+        const int64_t res = g.res[l];
+        const T* go = grad_out + l * F;
+        if (grad_table != nullptr) {
+          T* lg = my_grad + g.offsets[l] * F;
+          if (g.hashed[l]) level_grad_table<T, FT, true>(x, go, lg, begin, end, go_stride, res, g.hash_mask, F, rows, weights);
+          else level_grad_table<T, FT, false>(x, go, lg, begin, end, go_stride, res, g.hash_mask, F, rows, weights);
         }
-        const T res = T(g.res[l]);
-        for (int d = 0; d < 3; ++d) gx[d] += gf[d] * res;
+        if (grad_x != nullptr) {
+          const T* lt = table + g.offsets[l] * F;
+          if (g.hashed[l]) level_grad_x<T, FT, true>(x, lt, go, gx, begin, end, go_stride, res, g.hash_mask, F);
+          else level_grad_x<T, FT, false>(x, lt, go, gx, begin, end, go_stride, res, g.hash_mask, F);
+        }
       }
       if (grad_x != nullptr) {
-        for (int d = 0; d < 3; ++d) {
-          const bool inside = xi[d] >= T(0) && xi[d] <= T(1);  // clamp passes no gradient outside
-          grad_x[3 * i + d] = inside ? gx[d] : T(0);
+        for (int64_t i = begin; i < end; ++i) {
+          for (int d = 0; d < 3; ++d) {
+            const T xd = x[3 * i + d];
+            grad_x[3 * i + d] = (xd >= T(0) && xd <= T(1)) ? gx[i - begin][d] : T(0);  // clamp's gradient
+          }
         }
       }
     }
-    if (grad_table != nullptr && used_threads > 1) {
+    if (grad_table != nullptr && used > 1) {
 #pragma omp for schedule(static)
       for (int64_t j = 0; j < size; ++j) {
         T s = T(0);
-        for (int u = 1; u < used_threads; ++u) s += grads[u][j];
+        for (int u = 1; u < used; ++u) s += buffer[(u - 1) * size + j];
         grad_table[j] += s;
       }
     }
@@ -151,9 +239,7 @@ void forward_dispatch(const void* x, const void* table, void* out, int64_t n, in
   auto ts = static_cast<const T*>(table);
   auto os = static_cast<T*>(out);
   switch (F) {
-    case 1: forward_impl<T, 1>(xs, ts, os, n, F, g, th); break;
     case 2: forward_impl<T, 2>(xs, ts, os, n, F, g, th); break;
-    case 4: forward_impl<T, 4>(xs, ts, os, n, F, g, th); break;
     default: forward_impl<T, 0>(xs, ts, os, n, F, g, th); break;
   }
 }
@@ -167,9 +253,7 @@ void backward_dispatch(const void* x, const void* table, const void* grad_out, v
   auto gt = static_cast<T*>(grad_table);
   auto gx = static_cast<T*>(grad_x);
   switch (F) {
-    case 1: backward_impl<T, 1>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
     case 2: backward_impl<T, 2>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
-    case 4: backward_impl<T, 4>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
     default: backward_impl<T, 0>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
   }
 }
@@ -178,24 +262,26 @@ void backward_dispatch(const void* x, const void* table, const void* grad_out, v
 
 extern "C" {
 
-// dtype: 0 float32, 1 float64. x (n, 3), table (rows, F), out (n, levels * F), all contiguous.
+// dtype: 0 float32, 1 float64. x (n, 3), table (rows, F), out (n, levels * F), all contiguous; F <= 64.
 int avatarpose_hashgrid_forward(int dtype, const void* x, const void* table, void* out, int64_t n, int64_t F,
                                 const int64_t* res, const int64_t* offsets, const uint8_t* hashed, int64_t levels,
                                 int64_t hashmap_size, int threads) {
+  if (F < 1 || F > 64) return 2;
   const Grid g{res, offsets, hashed, levels, static_cast<uint32_t>(hashmap_size - 1)};
-  if (dtype == 0) forward_dispatch<float>(x, table, out, n, F, g, threads);
-  else if (dtype == 1) forward_dispatch<double>(x, table, out, n, F, g, threads);
+  if (dtype == 0) forward_dispatch<float>(x, table, out, n, F, g, std::max(threads, 1));
+  else if (dtype == 1) forward_dispatch<double>(x, table, out, n, F, g, std::max(threads, 1));
   else return 1;
   return 0;
 }
 
-// grad_table (rows, F) must be zeroed by the caller, or NULL; grad_x (n, 3) is written, or NULL.
+// grad_out (n, levels * F); grad_table (rows, F) must be zeroed by the caller, or NULL; grad_x (n, 3) is
+// written, or NULL.
 int avatarpose_hashgrid_backward(int dtype, const void* x, const void* table, const void* grad_out,
                                  void* grad_table, void* grad_x, int64_t n, int64_t F, int64_t rows,
                                  const int64_t* res, const int64_t* offsets, const uint8_t* hashed, int64_t levels,
                                  int64_t hashmap_size, int threads) {
+  if (F < 1 || F > 64) return 2;
   const Grid g{res, offsets, hashed, levels, static_cast<uint32_t>(hashmap_size - 1)};
-  if (threads < 1) threads = 1;
   if (dtype == 0) backward_dispatch<float>(x, table, grad_out, grad_table, grad_x, n, F, rows, g, threads);
   else if (dtype == 1) backward_dispatch<double>(x, table, grad_out, grad_table, grad_x, n, F, rows, g, threads);
   else return 1;

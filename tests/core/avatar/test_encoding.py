@@ -157,3 +157,34 @@ def test_torch_backend_on_cuda_matches_cpu():
     ref = encode_naive(x, enc.table.detach(), enc.layout)
     out = encode_torch(x.cuda(), enc.table.detach().cuda(), enc.layout)
     torch.testing.assert_close(out.cpu(), ref, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_cpp_backward_matches_naive_for_any_thread_count(threads):
+    # 6000 points span several 2048-sample blocks, so threads > 1 accumulate into private buffers.
+    enc = _small_encoding()
+    x = torch.rand(6000, 3, generator=torch.Generator().manual_seed(4), dtype=torch.float64).requires_grad_(True)
+    g = torch.randn(6000, enc.output_dim, generator=torch.Generator().manual_seed(5), dtype=torch.float64)
+    ref = torch.autograd.grad((encode_naive(x, enc.table, enc.layout) * g).sum(), [x, enc.table])
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        out = torch.autograd.grad((encode_cpp(x, enc.table, enc.layout) * g).sum(), [x, enc.table])
+    finally:
+        torch.set_num_threads(before)
+    torch.testing.assert_close(out[1], ref[1], rtol=0, atol=1e-11)
+    torch.testing.assert_close(out[0], ref[0], rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", FAST_BACKENDS)
+def test_fast_backend_matches_naive_in_float32(backend):
+    enc = _small_encoding(dtype=torch.float32)
+    x = _test_points(torch.float32).requires_grad_(True)
+    g = torch.randn(x.shape[0], enc.output_dim, generator=torch.Generator().manual_seed(6))
+    ref = encode_naive(x, enc.table, enc.layout)
+    ref_grads = torch.autograd.grad((ref * g).sum(), [x, enc.table])
+    out = ENCODERS[backend](x, enc.table, enc.layout)
+    grads = torch.autograd.grad((out * g).sum(), [x, enc.table])
+    torch.testing.assert_close(out, ref, rtol=0, atol=2e-6)
+    torch.testing.assert_close(grads[1], ref_grads[1], rtol=0, atol=2e-6)
+    torch.testing.assert_close(grads[0], ref_grads[0], rtol=1e-4, atol=1e-4)
