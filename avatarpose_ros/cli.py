@@ -1,27 +1,144 @@
-"""The `refiner` entry point (what `ros2 run avatarpose_ros refiner` runs): parse, pick a transport, run."""
+"""The `refiner` entry point (what `ros2 run avatarpose_ros refiner` runs): parse, pick a transport, run.
+
+    refiner --bag IN --out OUT [--stage init|full]   replay a bag into an output bag, then a summary
+    refiner --dds [--domain N]                       live on plain DDS (no ROS install needed)
+    refiner                                          the rclpy node (when ROS 2 is sourced)
+    refiner play BAG [--domain N]                    publish a bag's topics over DDS at its rate
+    refiner listen [--domain N]                      print what the refiner publishes over DDS
+"""
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import logging
 import sys
+from pathlib import Path
+
+from .config import RefinerConfig
+from .errors import RefinerError
+
+EPILOG = """\
+transports:
+  --bag IN --out OUT   read a rosbag2 bag (MCAP or sqlite3), write the outputs to a new MCAP bag (with the
+                       inputs too under --copy-inputs), print a summary (MPJPE against /groundtruth/people
+                       when the bag has it) and write a picture OUT.png next to the output.
+  --dds                subscribe to the ROS 2 topics over plain DDS (cyclonedds, ROS 2 wire format) and
+                       publish the outputs there; no ROS install needed. Use --cameras to name the cameras.
+  (neither)            run as a ROS 2 node through rclpy (ros2 run avatarpose_ros refiner
+                       --ros-args --params-file config/refiner.yaml).
+tools:
+  refiner play BAG [--domain N] [--rate R]   publish a bag over DDS at its recorded rate (like ros2 bag play)
+  refiner listen [--domain N] [--count N]    print the refiner's outputs received over DDS
+outputs: /avatarpose/people (avatarpose_msgs/SMPLPersonArray), /avatarpose/markers (visualization_msgs/
+  MarkerArray), /tf (body_<id>, REP-155), /avatarpose/overlay (sensor_msgs/Image), /diagnostics.
+  View them in Foxglove (config/foxglove_layout.json) or RViz (config/avatarpose.rviz); docs/ros.md.
+"""
+
+
+def _cameras(text: str) -> list[str]:
+    return [c.strip() for c in text.split(",") if c.strip()]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="refiner",
+    p = argparse.ArgumentParser(
+        prog="refiner", formatter_class=argparse.RawDescriptionHelpFormatter, epilog=EPILOG,
         description="AvatarPose refiner: multi-view 2D keypoints, images and masks in; tracked 3D people "
-        "(SMPL parameters and skeletons) out, over ROS 2 bags, plain DDS or rclpy.",
-    )
-    parser.add_argument("--bag", metavar="IN", help="replay this rosbag2 bag (MCAP or sqlite3) through the pipeline")
-    parser.add_argument("--out", metavar="OUT", help="write the outputs to this MCAP bag")
-    parser.add_argument("--stage", choices=("init", "full"), default="init",
-                        help="init: initialisation only; full: avatar-guided refinement (default: %(default)s)")
-    return parser
+        "(SMPL parameters and skeletons) out, over ROS 2 bags, plain DDS or rclpy.")
+    io = p.add_argument_group("transport")
+    io.add_argument("--bag", metavar="IN", type=Path, help="replay this rosbag2 bag (MCAP or sqlite3) through the pipeline")
+    io.add_argument("--out", metavar="OUT", type=Path, help="write the outputs to this new MCAP bag (never overwritten)")
+    io.add_argument("--copy-inputs", action="store_true", help="also copy the input topics into the output bag")
+    io.add_argument("--dds", action="store_true", help="run live over plain DDS (cyclonedds) instead of rclpy")
+    io.add_argument("--domain", type=int, default=None, help="DDS domain id (default: ROS_DOMAIN_ID or 0)")
+    io.add_argument("--duration", type=float, default=None, help="--dds: stop after this many seconds")
+    io.add_argument("--no-progress", action="store_true", help="no progress bar")
+    io.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    cfg = p.add_argument_group("parameters (override --config; see config/refiner.yaml)")
+    cfg.add_argument("--config", type=Path, help="YAML parameters file (plain or ros__parameters layout)")
+    cfg.add_argument("--stage", choices=("init", "full"), default=None,
+                     help="init: initialisation only (default); full: avatar-guided refinement (not available yet)")
+    cfg.add_argument("--preset", default=None, help="core preset of the stages (default: default)")
+    cfg.add_argument("--cameras", type=_cameras, default=None, help="camera namespaces, comma-separated (cam0,cam1)")
+    cfg.add_argument("--window", type=int, default=None, help="frames per processing window")
+    cfg.add_argument("--stride", type=int, default=None, help="frames the window slides by")
+    cfg.add_argument("--offline", action="store_true", default=None, help="the whole bag as one window")
+    cfg.add_argument("--slop", type=float, default=None, help="synchronisation slop, seconds")
+    cfg.add_argument("--calibration", default=None, help="OpenCV intri.yml/extri.yml folder instead of camera_info+TF")
+    cfg.add_argument("--people-in", dest="people_in_topic", default=None,
+                     help="an upstream tracker's SMPLPersonArray topic, used instead of keypoints")
+    cfg.add_argument("--body-model", default=None, help="SMPL model file (default: the bundled open model)")
+    cfg.add_argument("--device", default=None, help="torch device (cpu, cuda)")
+    return p
+
+
+def load_config(args: argparse.Namespace) -> RefinerConfig:
+    base = RefinerConfig.from_yaml(args.config) if args.config else RefinerConfig()
+    return base.replace(stage=args.stage, preset=args.preset, cameras=args.cameras, window=args.window,
+                        stride=args.stride, offline=args.offline, slop=args.slop, calibration=args.calibration,
+                        people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device)
+
+
+def print_summary(run) -> None:
+    """The end-of-run summary of a bag run (stdout: this is the CLI's result)."""
+    state = "interrupted" if run.interrupted else "stopped early" if run.error else "done"
+    print(f"refiner {state}: {run.published}/{run.frames} frames, {run.people} person-frames, {run.tracks} tracks, "
+          f"cameras {', '.join(run.cameras)}, {run.seconds:.1f} s ({run.published / max(run.seconds, 1e-9):.1f} frames/s, "
+          f"start-up {run.startup_s:.1f} s)")
+    for stage, score in run.scores.items():
+        if score is None:
+            print(f"  {stage}: no comparable /groundtruth/people in the bag")
+        else:
+            print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm over {score.frames} frames; ground-truth people "
+                  f"found {score.found}/{score.gt_people} (all found in {score.frames_all_found}/{score.frames} frames)")
+    for warning in run.warnings:
+        print(f"  warning: {warning}")
+    if run.error:
+        print(f"  error: {run.error}")
+    print(f"  output bag: {run.output}")
+    if run.picture:
+        print(f"  picture:    {run.picture}")
+    print(f"  view: foxglove-studio (open {run.output}, layout config/foxglove_layout.json), or "
+          f"`ros2 bag play {run.output}` with `rviz2 -d config/avatarpose.rviz`")
+
+
+def _run_bag(args, config) -> int:
+    from .transports.bag import run_bag
+    if args.out is None:
+        raise RefinerError("--bag needs --out OUT (the output bag to write)")
+    run = run_bag(args.bag, args.out, config, copy_inputs=args.copy_inputs, progress=not args.no_progress)
+    print_summary(run)
+    return 130 if run.interrupted else 1 if run.error else 0
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("play", "listen"):
+        module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
+        return module.main(argv[1:])
     args = build_parser().parse_args(argv)
-    print("refiner: the pipeline is not wired yet (see the ROS node suite issue)", file=sys.stderr)
-    return 2 if args.bag is None else 2
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        config = load_config(args)
+        if args.bag is not None:
+            return _run_bag(args, config)
+        if args.out is not None:
+            raise RefinerError("--out is for bag runs: give --bag IN too")
+        if args.dds:
+            from .transports.dds import run_dds
+            return run_dds(config, domain=args.domain, duration=args.duration)
+        if importlib.util.find_spec("rclpy") is None:
+            print("refiner: rclpy is not available (ROS 2 is not installed or not sourced), so the ROS node "
+                  "cannot start.\n  - with ROS 2: source /opt/ros/<distro>/setup.bash, then `ros2 run avatarpose_ros "
+                  "refiner`\n  - without ROS, live over DDS (ROS 2 wire format): refiner --dds --cameras cam0,cam1,...\n"
+                  "  - on a recorded bag: refiner --bag IN --out OUT\nSee refiner --help and docs/ros.md.",
+                  file=sys.stderr)
+            return 2
+        from .transports.rclpy_node import main as node_main
+        return node_main(argv)
+    except RefinerError as exc:
+        print(f"refiner: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

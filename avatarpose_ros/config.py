@@ -1,0 +1,138 @@
+"""The refiner's parameters: one typed dataclass, loadable from YAML (config/refiner.yaml documents each).
+
+The same fields are ROS parameters of the rclpy node, keys of the YAML file and (for the common ones)
+command-line options, so a run is described by one config whichever transport carries it.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import RefinerError
+
+STAGES = ("init", "full")
+
+
+@dataclass
+class RefinerConfig:
+    """Parameters of the refiner pipeline.
+
+    Attributes:
+        cameras: camera namespaces ("cam0", ...); empty: every camera found in a bag (live transports need them).
+        world_frame: frame of the outputs and of the camera poses on /tf_static.
+        image_topic, mask_topic, keypoints_topic, camera_info_topic: per-camera topic names, relative to the
+            camera namespace (an image topic ending in "compressed" carries sensor_msgs/CompressedImage).
+        use_images, use_masks: subscribe to images / masks (keypoints alone suffice for the init stage).
+        people_in_topic: an upstream tracker's SMPLPersonArray, used instead of keypoints when set.
+        calibration: an OpenCV intri.yml/extri.yml folder to use instead of camera_info + /tf_static.
+        window: synchronised frames per processing window; stride: frames the window slides by (<= window).
+        offline: process a whole bag as one sequence (one window of every frame).
+        slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
+        work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
+        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on.
+        stage: "init" (initialisation) or "full" (avatar-guided refinement, not available yet).
+        preset: name of the core preset for the stages ("default", "fast").
+        body_model: path of a SMPL model file; empty: the bundled open model.
+        device: torch device of the stages ("cpu", "cuda").
+        publish_tf: a REP-155 TF frame body_<id> per person on /tf.
+        overlay_camera: camera whose image gets the skeletons drawn on /avatarpose/overlay ("" none,
+            "auto" the first camera).
+        output_prefix: namespace of the outputs (/avatarpose/people, /avatarpose/markers, ...).
+    """
+
+    cameras: list[str] = field(default_factory=list)
+    world_frame: str = "world"
+    image_topic: str = "image_raw"
+    mask_topic: str = "mask"
+    keypoints_topic: str = "keypoints"
+    camera_info_topic: str = "camera_info"
+    use_images: bool = True
+    use_masks: bool = True
+    people_in_topic: str = ""
+    calibration: str = ""
+    window: int = 16
+    stride: int = 16
+    offline: bool = False
+    slop: float = 0.01
+    queue_size: int = 30
+    work_queue: int = 4
+    camera_timeout: float = 0.5
+    stage: str = "init"
+    preset: str = "default"
+    body_model: str = ""
+    device: str = "cpu"
+    publish_tf: bool = True
+    overlay_camera: str = "auto"
+    output_prefix: str = "/avatarpose"
+
+    def __post_init__(self) -> None:
+        self.cameras = [str(c).strip("/") for c in self.cameras]
+        if self.stage not in STAGES:
+            raise RefinerError(f"stage must be one of {', '.join(STAGES)}, got {self.stage!r}")
+        if self.window < 1 or not 1 <= self.stride <= self.window:
+            raise RefinerError(f"need window >= 1 and 1 <= stride <= window, got window {self.window}, "
+                               f"stride {self.stride}")
+        if self.slop <= 0:
+            raise RefinerError(f"slop must be > 0 seconds (message_filters never matches at 0), got {self.slop}")
+        if self.queue_size < 1 or self.work_queue < 1:
+            raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
+        if self.camera_timeout <= 0:
+            raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
+
+    def topic(self, camera: str, suffix: str) -> str:
+        """The absolute topic of a camera stream: ("cam0", "image_raw") -> "/cam0/image_raw"."""
+        return f"/{camera}/{suffix.strip('/')}"
+
+    def output(self, name: str) -> str:
+        return f"{self.output_prefix.rstrip('/')}/{name}"
+
+    def replace(self, **changes: Any) -> RefinerConfig:
+        """A copy with `changes` applied (None values ignored), validated again."""
+        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], *, source: str = "config") -> RefinerConfig:
+        """Build from a mapping; unknown keys or wrong types are refused, naming `source`."""
+        known = {f.name: f for f in dataclasses.fields(cls)}
+        if unknown := sorted(set(values) - set(known)):
+            raise RefinerError(f"{source}: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        checked = {}
+        for key, value in values.items():
+            default = getattr(cls(), key)
+            if isinstance(default, bool) and not isinstance(value, bool):
+                raise RefinerError(f"{source}: {key} must be true or false, got {value!r}")
+            if isinstance(default, list):
+                if not isinstance(value, list):
+                    raise RefinerError(f"{source}: {key} must be a list, got {value!r}")
+            elif isinstance(default, (int, float)) and not isinstance(default, bool):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise RefinerError(f"{source}: {key} must be a number, got {value!r}")
+                if isinstance(default, int) and not float(value).is_integer():
+                    raise RefinerError(f"{source}: {key} must be an integer, got {value!r}")
+                value = type(default)(value)
+            elif isinstance(default, str) and not isinstance(value, str):
+                raise RefinerError(f"{source}: {key} must be a string, got {value!r}")
+            checked[key] = value
+        return cls(**checked)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> RefinerConfig:
+        """Load `path`: plain `key: value`, or ROS 2's `node_name: {ros__parameters: {...}}` layout."""
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise RefinerError(f"cannot read refiner parameters {path}: {exc}") from exc
+        if not isinstance(data, dict):
+            raise RefinerError(f"{path}: expected a mapping of parameters, got {type(data).__name__}")
+        if len(data) == 1 and isinstance(next(iter(data.values())), dict):
+            inner = next(iter(data.values()))
+            data = inner.get("ros__parameters", inner)
+        return cls.from_dict(data, source=str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)

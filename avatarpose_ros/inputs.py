@@ -1,0 +1,193 @@
+"""What the refiner subscribes to, and turning one synchronised set of messages into a MultiViewFrame.
+
+Calibration is static: CameraInfo (latest per camera) plus /tf_static, or an OpenCV calibration folder.
+Images, masks and keypoints are synchronised. A view whose image or mask cannot be used (unsupported
+encoding, size not matching its CameraInfo) keeps its keypoints; the problem is logged once per camera and
+topic and counted, so a bad stream degrades the output instead of stopping it.
+"""
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from avatarpose_core.cameras import Camera, read_opencv_calibration
+from avatarpose_core.capture import CaptureError, MultiViewFrame, ViewFrame
+from avatarpose_core.people import PeopleFrame
+from avatarpose_core.rosmsg import (RosMsgError, cameras_from_ros, compressed_to_rgb, image_to_mask, image_to_rgb,
+                                    keypoints_from_msg, people_from_msg)
+
+from .config import RefinerConfig
+from .errors import RefinerError
+
+log = logging.getLogger(__name__)
+
+KEYPOINTS_TYPE = "avatarpose_msgs/msg/PersonKeypoints2DArray"
+PEOPLE_TYPE = "avatarpose_msgs/msg/SMPLPersonArray"
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+COMPRESSED_TYPE = "sensor_msgs/msg/CompressedImage"
+CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+
+
+@dataclass(frozen=True)
+class CameraStreams:
+    """The topics of one camera namespace; `image`/`mask` empty when not subscribed."""
+
+    camera: str
+    keypoints: str
+    image: str
+    mask: str
+    camera_info: str
+
+    @property
+    def image_type(self) -> str:
+        return COMPRESSED_TYPE if self.image.rstrip("/").endswith("compressed") else IMAGE_TYPE
+
+    @property
+    def synced(self) -> list[str]:
+        """The synchronised topics of this camera, keypoints first."""
+        return [t for t in (self.keypoints, self.image, self.mask) if t]
+
+
+def camera_streams(config: RefinerConfig, camera: str, *, has_topic=lambda topic: True) -> CameraStreams:
+    """The topics of `camera` per `config`; optional streams absent per `has_topic` are left out."""
+    def opt(enabled: bool, suffix: str) -> str:
+        topic = config.topic(camera, suffix)
+        return topic if enabled and has_topic(topic) else ""
+    keypoints = config.topic(camera, config.keypoints_topic) if not config.people_in_topic else ""
+    return CameraStreams(camera, keypoints, opt(config.use_images, config.image_topic),
+                         opt(config.use_masks, config.mask_topic), config.topic(camera, config.camera_info_topic))
+
+
+@dataclass
+class Calibration:
+    """Cameras known so far: from a calibration folder, or CameraInfo + /tf_static as they arrive."""
+
+    world_frame: str = "world"
+    fixed: dict[str, Camera] | None = None
+    infos: dict[str, object] = field(default_factory=dict)
+    tf_static: list = field(default_factory=list)
+    _cameras: dict[str, Camera] = field(default_factory=dict)
+
+    @classmethod
+    def from_folder(cls, folder: str | Path, world_frame: str = "world") -> Calibration:
+        folder = Path(folder)
+        intri, extri = folder / "intri.yml", folder / "extri.yml"
+        if not intri.is_file() or not extri.is_file():
+            raise RefinerError(f"calibration {folder}: expected intri.yml and extri.yml in it")
+        try:
+            cameras = read_opencv_calibration(intri, extri)
+        except Exception as exc:  # CalibrationError, OSError
+            raise RefinerError(f"calibration {folder}: {exc}") from exc
+        return cls(world_frame=world_frame, fixed=cameras)
+
+    def add_camera_info(self, camera: str, msg) -> None:
+        if camera not in self.infos:
+            self.infos[camera] = msg
+            self._cameras.pop(camera, None)
+
+    def add_tf_static(self, msg) -> None:
+        self.tf_static.append(msg)
+        self._cameras.clear()
+
+    def camera(self, name: str) -> Camera | None:
+        """The calibrated camera `name`, or None while its CameraInfo or its /tf_static pose is missing."""
+        if self.fixed is not None:
+            return self.fixed.get(name)
+        if name not in self._cameras:
+            info = self.infos.get(name)
+            if info is None or not self.tf_static:
+                return None
+            try:
+                self._cameras.update(cameras_from_ros({name: info}, self.tf_static, self.world_frame))
+            except RosMsgError as exc:
+                log.debug("camera %s not calibrated yet: %s", name, exc)
+                return None
+        return self._cameras[name]
+
+    def missing_reason(self, name: str) -> str:
+        if self.fixed is not None:
+            return f"camera {name!r} is not in the calibration folder (it has {', '.join(self.fixed)})"
+        if name not in self.infos:
+            return f"no CameraInfo received for camera {name!r}"
+        try:
+            cameras_from_ros({name: self.infos[name]}, self.tf_static, self.world_frame)
+        except RosMsgError as exc:
+            return str(exc)
+        return f"no /tf_static received for camera {name!r}"
+
+
+class FrameAssembler:
+    """Synchronised message sets -> MultiViewFrame (and upstream PeopleFrame when people come in)."""
+
+    def __init__(self, streams: dict[str, CameraStreams], calibration: Calibration, people_in_topic: str = ""):
+        self.streams = streams
+        self.calibration = calibration
+        self.people_in_topic = people_in_topic
+        self.problems: Counter[str] = Counter()  # "topic: what" -> occurrences
+
+    def _problem(self, key: str, text: str) -> None:
+        if key not in self.problems:
+            log.warning("%s (shown once; later occurrences are counted in /diagnostics)", text)
+        self.problems[key] += 1
+
+    def assemble(self, index: int, stamp_ns: int, members: dict[str, object]
+                 ) -> tuple[MultiViewFrame, PeopleFrame | None]:
+        views: dict[str, ViewFrame] = {}
+        for name, st in self.streams.items():
+            if not any(t in members for t in st.synced) and not self.people_in_topic:
+                continue
+            camera = self.calibration.camera(name)
+            if camera is None:
+                self._problem(f"{name}: uncalibrated", f"camera {name}: skipped: {self.calibration.missing_reason(name)}")
+                continue
+            image = self._image(st, camera, members.get(st.image)) if st.image else None
+            mask = self._mask(st, camera, members.get(st.mask)) if st.mask else None
+            keypoints = []
+            if st.keypoints and st.keypoints in members:
+                try:
+                    keypoints = keypoints_from_msg(members[st.keypoints], topic=st.keypoints)
+                except RosMsgError as exc:
+                    self._problem(f"{st.keypoints}: bad", f"{exc}; that view's keypoints are skipped")
+            views[name] = ViewFrame(camera=camera, image=image, mask=mask, keypoints=keypoints)
+        people = None
+        if self.people_in_topic and self.people_in_topic in members:
+            try:
+                people = people_from_msg(members[self.people_in_topic], index, topic=self.people_in_topic)
+            except RosMsgError as exc:
+                self._problem(f"{self.people_in_topic}: bad", str(exc))
+        return MultiViewFrame(index=index, stamp_ns=stamp_ns, views=views), people
+
+    def _image(self, st: CameraStreams, camera: Camera, msg):
+        if msg is None:
+            return None
+        try:
+            rgb = compressed_to_rgb(msg, topic=st.image) if hasattr(msg, "format") else image_to_rgb(msg, topic=st.image)
+        except RosMsgError as exc:
+            self._problem(f"{st.image}: decode", f"{exc}; camera {st.camera} goes on without images")
+            return None
+        return self._sized(st.image, st.camera, camera, rgb, "image")
+
+    def _mask(self, st: CameraStreams, camera: Camera, msg):
+        if msg is None:
+            return None
+        try:
+            mask = image_to_mask(msg, topic=st.mask)
+        except RosMsgError as exc:
+            self._problem(f"{st.mask}: decode", f"{exc}; camera {st.camera} goes on without masks")
+            return None
+        return self._sized(st.mask, st.camera, camera, mask, "mask")
+
+    def _sized(self, topic: str, name: str, camera: Camera, pixels, what: str):
+        if pixels.shape[:2] != (camera.height, camera.width):
+            self._problem(f"{topic}: size", f"topic {topic}: {what} is {pixels.shape[1]}x{pixels.shape[0]} but the "
+                          f"camera_info of {name} says {camera.width}x{camera.height}; that {what} is not used")
+            return None
+        try:
+            ViewFrame(camera=camera, image=pixels if what == "image" else None, mask=pixels if what == "mask" else None)
+        except CaptureError as exc:
+            self._problem(f"{topic}: invalid", f"topic {topic}: {exc}")
+            return None
+        return pixels

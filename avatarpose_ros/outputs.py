@@ -1,0 +1,95 @@
+"""The refiner's outputs as ROS messages, handed to a transport's sink `(topic, msgtype, stamp_ns, msg)`.
+
+Every output of a frame is stamped with that frame's input stamp: SMPLPersonArray on <prefix>/people,
+skeleton MarkerArray on <prefix>/markers, REP-155 body_<id> frames on /tf, the overlay image on
+<prefix>/overlay; per window a DiagnosticArray on /diagnostics.
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from avatarpose_core.capture import MultiViewFrame
+from avatarpose_core.people import PeopleFrame
+from avatarpose_core.rosmsg import get_typestore, make_header, people_to_msg, rgb_to_image
+from avatarpose_core.rosmsg.cameras import optical_frame
+from avatarpose_core.rosmsg.markers import skeleton_markers
+from avatarpose_core.rosmsg.tf import body_frames
+
+from .config import RefinerConfig
+from .overlay import draw_people
+
+log = logging.getLogger(__name__)
+
+Sink = Callable[[str, str, int, object], None]
+DIAGNOSTICS_TOPIC = "/diagnostics"
+TF_TOPIC = "/tf"
+
+
+@dataclass(frozen=True)
+class OutputTopic:
+    topic: str
+    msgtype: str
+    qos: str  # a name of avatarpose_core.rosmsg.qos.QOS_PROFILES
+
+
+def output_topics(config: RefinerConfig) -> dict[str, OutputTopic]:
+    """The topics the refiner publishes with `config`, by role ("people", "markers", "tf", "overlay", "diagnostics")."""
+    topics = {
+        "people": OutputTopic(config.output("people"), "avatarpose_msgs/msg/SMPLPersonArray", "reliable"),
+        "markers": OutputTopic(config.output("markers"), "visualization_msgs/msg/MarkerArray", "reliable"),
+        "diagnostics": OutputTopic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", "reliable"),
+    }
+    if config.publish_tf:
+        topics["tf"] = OutputTopic(TF_TOPIC, "tf2_msgs/msg/TFMessage", "reliable")
+    if config.overlay_camera and config.use_images:
+        topics["overlay"] = OutputTopic(config.output("overlay"), "sensor_msgs/msg/Image", "reliable")
+    return topics
+
+
+class OutputPublisher:
+    """Converts results to messages and hands them to `sink`."""
+
+    def __init__(self, config: RefinerConfig, sink: Sink, *, typestore=None):
+        self.config = config
+        self.sink = sink
+        self.store = typestore or get_typestore()
+        self.topics = output_topics(config)
+        self.published_frames = 0
+
+    def publish_frame(self, frame: MultiViewFrame, people: PeopleFrame) -> None:
+        stamp, world, store = frame.stamp_ns, self.config.world_frame, self.store
+        people = PeopleFrame(index=people.index, stamp_ns=stamp, people=people.people)
+        self._send("people", stamp, people_to_msg(people, world, typestore=store))
+        self._send("markers", stamp, skeleton_markers(people, world, typestore=store))
+        if "tf" in self.topics:
+            tf = body_frames(people, world, typestore=store)
+            if tf.transforms:
+                self._send("tf", stamp, tf)
+        if "overlay" in self.topics:
+            camera = self._overlay_camera(frame)
+            if camera is not None:
+                view = frame.views[camera]
+                drawn = draw_people(view.image, view.camera, people)
+                self._send("overlay", stamp, rgb_to_image(drawn, stamp, optical_frame(camera), typestore=store))
+        self.published_frames += 1
+
+    def _overlay_camera(self, frame: MultiViewFrame) -> str | None:
+        wanted = self.config.overlay_camera
+        names = [n for n, v in frame.views.items() if v.image is not None]
+        if wanted == "auto":
+            return names[0] if names else None
+        return wanted if wanted in names else None
+
+    def publish_diagnostics(self, stamp_ns: int, level: int, message: str, values: dict[str, object]) -> None:
+        T = self.store.types
+        status = T["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=level, name="avatarpose: refiner", message=message, hardware_id=self.config.device,
+            values=[T["diagnostic_msgs/msg/KeyValue"](key=str(k), value=str(v)) for k, v in values.items()])
+        msg = T["diagnostic_msgs/msg/DiagnosticArray"](header=make_header(stamp_ns, "", self.store), status=[status])
+        self._send("diagnostics", stamp_ns, msg)
+
+    def _send(self, role: str, stamp_ns: int, msg) -> None:
+        out = self.topics[role]
+        self.sink(out.topic, out.msgtype, stamp_ns, msg)

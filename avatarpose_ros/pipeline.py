@@ -1,0 +1,268 @@
+"""The refiner as one transport-free object: messages in (from any thread), ROS messages out through a sink.
+
+    pipeline = RefinerPipeline(config, sink)        # sink(topic, msgtype, stamp_ns, msg)
+    for topic, msg in stream: pipeline.feed(topic, msg)
+    pipeline.finish()                                # last window, wait for the worker
+
+Flow: per-camera streams -> ApproximateTimeSynchronizer (sync.py) -> frames -> Windower -> Worker thread
+-> assemble MultiViewFrames (decode, validate) -> stages (init [, full]) -> outputs for the new frames
+-> diagnostics. Callbacks only queue messages; decoding and maths run on the worker. A camera silent for
+`camera_timeout` seconds of stamps is dropped from the synchroniser (warned, in diagnostics) so the rest
+go on; sets stamped at or before the previous frame are dropped as out of order.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avatarpose_core.people import PeopleFrame
+from avatarpose_core.rosmsg import stamp_ns as header_stamp
+
+from .config import RefinerConfig
+from .errors import RefinerError
+from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Calibration, CameraStreams,
+                     FrameAssembler, camera_streams)
+from .outputs import OutputPublisher, Sink
+from .stages import build_stages
+from .sync import ApproximateTimeSynchronizer
+from .windowing import Window, Windower
+from .worker import Worker
+
+log = logging.getLogger(__name__)
+OK, WARN, ERROR = 0, 1, 2
+
+
+@dataclass
+class PersonState:
+    """What the pipeline keeps about a person across windows (the refinement stage adds its avatar)."""
+
+    track_id: int
+    betas: np.ndarray
+    first_stamp_ns: int
+    last_stamp_ns: int
+    frames: int = 0
+
+
+@dataclass
+class WindowTiming:
+    window: int
+    frames: int
+    people: int
+    assemble_s: float
+    stages_s: dict[str, float]
+    publish_s: float
+    latency_s: float  # from the moment the window's last frame was complete to its outputs being out
+
+
+@dataclass
+class PipelineStats:
+    frames: int = 0              # synchronised frames
+    published: int = 0           # frames whose outputs went out
+    out_of_order: int = 0
+    stopped_cameras: dict[str, int] = field(default_factory=dict)  # camera -> last stamp
+    windows: list[WindowTiming] = field(default_factory=list)
+
+
+class RefinerPipeline:
+    """The refiner over any transport.
+
+    Args:
+        config: the parameters; `config.cameras` must name the cameras (transports resolve an empty list).
+        sink: receives every output message `(topic, msgtype, stamp_ns, msg)`; called from the worker thread.
+        has_topic: which optional topics exist (a bag's); default all.
+        threaded: work on a background thread (live) or inline in `feed` (bags, tests).
+        block: when the work queue is full, wait (bags) instead of dropping the oldest window (live).
+        keep_results: keep every published PeopleFrame in `results` (summaries, tests).
+
+    Raises:
+        RefinerError: no cameras, a stage that is not available, an unreadable calibration folder.
+    """
+
+    def __init__(self, config: RefinerConfig, sink: Sink, *, has_topic=lambda topic: True, threaded: bool = True,
+                 block: bool = False, keep_results: bool = False, typestore=None):
+        if not config.cameras:
+            raise RefinerError("no cameras configured: set `cameras` (e.g. [cam0, cam1, cam2])")
+        self.config = config
+        self.streams: dict[str, CameraStreams] = {c: camera_streams(config, c, has_topic=has_topic)
+                                                  for c in config.cameras}
+        self.stages = build_stages(config)  # an unavailable stage fails here, before any input is read
+        self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
+                            else Calibration(world_frame=config.world_frame))
+        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic)
+        self.outputs = OutputPublisher(config, sink, typestore=typestore)
+        self.windower = Windower(config.window, config.stride, config.offline)
+        self.worker = Worker(self._process, config.work_queue, threaded=threaded)
+        self.block = block
+        self.stats = PipelineStats()
+        self.people_state: dict[int, PersonState] = {}
+        self.results: list[PeopleFrame] | None = [] if keep_results else None
+        self._topic_camera = {t: c for c, st in self.streams.items() for t in st.synced}
+        self._info_camera = {st.camera_info: c for c, st in self.streams.items()}
+        self._active = list(config.cameras)
+        self._recent: dict[str, deque] = {t: deque(maxlen=config.queue_size) for t in self._synced_topics()}
+        self._camera_last: dict[str, int] = {}
+        self._first_stamp: int | None = None
+        self._latest = -1
+        self._last_frame_stamp = -1
+        self._sync = self._make_sync()
+        self.last_published = None  # (MultiViewFrame, PeopleFrame) of the newest frame out, for pictures
+
+    # -- what to subscribe to -----------------------------------------------------------------------
+    def subscriptions(self) -> dict[str, str]:
+        """Topic -> message type of every input (synchronised streams, camera_info, /tf_static, people)."""
+        subs = {"/tf_static": TF_TYPE} if not self.config.calibration else {}
+        for st in self.streams.values():
+            if st.keypoints:
+                subs[st.keypoints] = KEYPOINTS_TYPE
+            for topic in (st.image, st.mask):
+                if topic:
+                    subs[topic] = st.image_type if topic == st.image else "sensor_msgs/msg/Image"
+            if not self.config.calibration:
+                subs[st.camera_info] = CAMERA_INFO_TYPE
+        if self.config.people_in_topic:
+            subs[self.config.people_in_topic] = PEOPLE_TYPE
+        return subs
+
+    def _synced_topics(self, cameras: list[str] | None = None) -> list[str]:
+        topics = [t for c in (cameras if cameras is not None else self.config.cameras) for t in self.streams[c].synced]
+        return topics + ([self.config.people_in_topic] if self.config.people_in_topic else [])
+
+    def _make_sync(self) -> ApproximateTimeSynchronizer:
+        return ApproximateTimeSynchronizer(self._synced_topics(self._active), self.config.queue_size, self.config.slop)
+
+    @property
+    def active_cameras(self) -> list[str]:
+        return list(self._active)
+
+    # -- input ---------------------------------------------------------------------------------------
+    def feed(self, topic: str, msg) -> None:
+        """Hand over one message (any thread, cheap): calibration is stored, streams are synchronised."""
+        if topic == "/tf_static":
+            self.calibration.add_tf_static(msg)
+            return
+        if topic in self._info_camera:
+            self.calibration.add_camera_info(self._info_camera[topic], msg)
+            return
+        camera = self._topic_camera.get(topic)
+        if camera is None and topic != self.config.people_in_topic:
+            log.debug("ignoring a message on %s (not an input)", topic)
+            return
+        stamp = header_stamp(msg.header)
+        if camera is not None:
+            if camera not in self._active:
+                return
+            self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
+        self._recent[topic].append((stamp, msg))
+        self._first_stamp = stamp if self._first_stamp is None else self._first_stamp
+        if stamp > self._latest:
+            self._latest = stamp
+            self._check_cameras()
+        for set_stamp, members in self._sync.add(topic, stamp, msg):
+            self._on_set(set_stamp, members)
+
+    def _check_cameras(self) -> None:
+        timeout = int(self.config.camera_timeout * 1e9)
+        stopped = [c for c in self._active if self._latest - self._camera_last.get(c, self._first_stamp) > timeout]
+        if not stopped or len(stopped) == len(self._active):
+            return
+        for camera in stopped:
+            last = self._camera_last.get(camera)
+            self.stats.stopped_cameras[camera] = -1 if last is None else last
+            self._active.remove(camera)
+        log.warning("camera(s) %s: no messages for more than %.2f s of stamps (last at %s); continuing on %s",
+                    ", ".join(stopped), self.config.camera_timeout,
+                    ", ".join(str(self.stats.stopped_cameras[c]) for c in stopped), ", ".join(self._active))
+        self._sync = self._make_sync()
+        keep = set(self._synced_topics(self._active))
+        pending = sorted((s, t, m) for t in keep for s, m in self._recent[t] if s > self._last_frame_stamp)
+        for stamp, topic, msg in pending:  # re-offer what was waiting for the stopped camera
+            for set_stamp, members in self._sync.add(topic, stamp, msg):
+                self._on_set(set_stamp, members)
+
+    def _on_set(self, stamp: int, members: dict) -> None:
+        if stamp <= self._last_frame_stamp:
+            self.stats.out_of_order += 1
+            log.warning("frame stamped %d ns is not after the previous frame (%d ns): dropped as out of order "
+                        "(%d so far)", stamp, self._last_frame_stamp, self.stats.out_of_order)
+            return
+        self._last_frame_stamp = stamp
+        index = self.stats.frames
+        self.stats.frames += 1
+        window = self.windower.add((index, stamp, members))
+        if window is not None:
+            self._submit(window)
+
+    def _submit(self, window: Window) -> None:
+        window.completed_at = time.perf_counter()
+        self.worker.submit(window, block=self.block)
+
+    def finish(self, timeout: float | None = None) -> None:
+        """End of stream: process the frames still buffered and wait until every output is out."""
+        window = self.windower.flush()
+        if window is not None:
+            self._submit(window)
+        self.worker.join(timeout)
+
+    def close(self) -> None:
+        self.worker.close()
+
+    # -- work (worker thread) -------------------------------------------------------------------------
+    def _process(self, window: Window) -> None:
+        t0 = time.perf_counter()
+        assembled = [self.assembler.assemble(i, s, m) for i, s, m in window.frames]
+        frames = [f for f, _ in assembled]
+        people = None
+        if self.config.people_in_topic:
+            people = [p if p is not None else PeopleFrame(f.index, f.stamp_ns, []) for f, p in assembled]
+        t1 = time.perf_counter()
+        stage_s = {}
+        for stage in self.stages:
+            ts = time.perf_counter()
+            people = stage.run(frames, people)
+            stage_s[stage.name] = time.perf_counter() - ts
+            if len(people) != len(frames):
+                raise RefinerError(f"stage {stage.name} returned {len(people)} frames for a window of {len(frames)}")
+        t2 = time.perf_counter()
+        for frame, result in list(zip(frames, people))[window.publish_from:]:
+            self.outputs.publish_frame(frame, result)
+            self._remember(result, frame.stamp_ns)
+            self.last_published = (frame, result)
+        self.stats.published += window.new_frames
+        t3 = time.perf_counter()
+        count = sum(len(p.people) for p in people[window.publish_from:])
+        timing = WindowTiming(window.number, len(frames), count, t1 - t0, stage_s, t3 - t2,
+                              t3 - (window.completed_at or t0))
+        self.stats.windows.append(timing)
+        self._diagnostics(window, frames[-1].stamp_ns, timing)
+
+    def _remember(self, result: PeopleFrame, stamp: int) -> None:
+        if self.results is not None:
+            self.results.append(PeopleFrame(result.index, stamp, result.people))
+        for person in result.people:
+            state = self.people_state.get(person.track_id)
+            if state is None:
+                state = self.people_state[person.track_id] = PersonState(person.track_id, person.betas, stamp, stamp)
+            state.betas, state.last_stamp_ns = np.asarray(person.betas), stamp
+            state.frames += 1
+
+    def _diagnostics(self, window: Window, stamp: int, timing: WindowTiming) -> None:
+        problems = dict(self.assembler.problems)
+        evicted = self._sync.stats.evicted
+        level = WARN if (problems or self.stats.stopped_cameras or self.worker.dropped or self.stats.out_of_order) else OK
+        message = "ok" if level == OK else "degraded: " + "; ".join(
+            [f"stopped cameras {', '.join(self.stats.stopped_cameras)}"] * bool(self.stats.stopped_cameras)
+            + [f"{k} x{v}" for k, v in problems.items()]
+            + [f"{self.worker.dropped} windows dropped"] * bool(self.worker.dropped)
+            + [f"{self.stats.out_of_order} frames out of order"] * bool(self.stats.out_of_order))
+        values = {"window": window.number, "frames": timing.frames, "new_frames": window.new_frames,
+                  "people": timing.people, "assemble_ms": f"{timing.assemble_s * 1e3:.1f}",
+                  **{f"stage_{k}_ms": f"{v * 1e3:.1f}" for k, v in timing.stages_s.items()},
+                  "publish_ms": f"{timing.publish_s * 1e3:.1f}", "latency_ms": f"{timing.latency_s * 1e3:.1f}",
+                  "active_cameras": ",".join(self._active), "frames_total": self.stats.frames,
+                  "dropped_windows": self.worker.dropped, "sync_evicted": evicted,
+                  "out_of_order": self.stats.out_of_order}
+        self.outputs.publish_diagnostics(stamp, level, message, values)

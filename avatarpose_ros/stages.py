@@ -1,0 +1,113 @@
+"""The processing stages of the refiner, as a list: each takes a window and the people so far.
+
+`init` runs the core Initialiser (association, triangulation, tracking, SMPL fit) on the window's
+keypoints, or passes an upstream tracker's people through. `full` is the avatar-guided refinement of
+avatarpose_core.refine; until that exists, asking for it is a clear error, never a silent fallback.
+"""
+from __future__ import annotations
+
+import importlib
+import logging
+from typing import Protocol
+
+from avatarpose_core.cameras import Camera
+from avatarpose_core.capture import MultiViewFrame
+from avatarpose_core.people import PeopleFrame
+
+from .config import RefinerConfig
+from .errors import RefinerError
+
+log = logging.getLogger(__name__)
+
+
+class Stage(Protocol):
+    """One step of the pipeline over a window of time-ordered frames."""
+
+    name: str
+
+    def run(self, frames: list[MultiViewFrame], people: list[PeopleFrame] | None) -> list[PeopleFrame]:
+        """Return one PeopleFrame per frame (same index and stamp); `people` is the previous stage's
+        result (None before the first stage, or the upstream tracker's people when they come in)."""
+
+
+def _initialiser_class():
+    try:
+        module = importlib.import_module("avatarpose_core.init.initialiser")
+    except ImportError as exc:
+        raise RefinerError(f"the init stage needs avatarpose_core.init.initialiser.Initialiser, which cannot be "
+                           f"imported: {exc}") from exc
+    return module
+
+
+def _init_config(module, preset: str):
+    """The Initialiser's config for `preset` (the class's `preset(name)` where it has one)."""
+    config_cls = next((getattr(module, n) for n in ("InitialiserConfig", "InitConfig") if hasattr(module, n)), None)
+    if config_cls is None:
+        return None
+    if hasattr(config_cls, "preset"):
+        try:
+            return config_cls.preset(preset)
+        except Exception as exc:
+            raise RefinerError(f"init stage: preset {preset!r}: {exc}") from exc
+    if preset != "default":
+        raise RefinerError(f"init stage: {config_cls.__name__} has no presets; use preset 'default'")
+    return config_cls()
+
+
+class InitStage:
+    """Initialisation: the core Initialiser over each window (it keeps track ids across windows)."""
+
+    name = "init"
+
+    def __init__(self, config: RefinerConfig):
+        self.config = config
+        self._module = _initialiser_class()
+        self._init_config = _init_config(self._module, config.preset)
+        self._body_model = None
+        self._initialiser = None
+
+    def _body(self):
+        if self._body_model is None:
+            from avatarpose_core.body import load_body_model
+            self._body_model = load_body_model(self.config.body_model or None, device=self.config.device)
+        return self._body_model
+
+    def run(self, frames: list[MultiViewFrame], people: list[PeopleFrame] | None) -> list[PeopleFrame]:
+        if people is not None:  # an upstream tracker already initialised them
+            return people
+        if self._initialiser is None:
+            cameras: dict[str, Camera] = {}
+            for frame in frames:
+                cameras.update(frame.cameras)
+            self._initialiser = self._module.Initialiser(cameras, self._init_config, body_model=self._body())
+        return self._initialiser.process_window(frames)
+
+
+class FullStage:
+    """Avatar-guided refinement (AvatarPose): not available until avatarpose_core.refine provides it."""
+
+    name = "full"
+
+    def __init__(self, config: RefinerConfig):
+        module = importlib.import_module("avatarpose_core.refine")
+        if not hasattr(module, "Refiner"):
+            raise RefinerError("stage 'full' (avatar-guided refinement) is not available: avatarpose_core.refine "
+                               "has no Refiner yet. Run with --stage init (initialisation only)")
+        self._refiner = module.Refiner  # the contract is set when refine/ lands
+
+    def run(self, frames: list[MultiViewFrame], people: list[PeopleFrame] | None) -> list[PeopleFrame]:
+        raise RefinerError("stage 'full' is not wired: avatarpose_core.refine's Refiner contract is not settled")
+
+
+STAGE_CHAIN = {"init": ("init",), "full": ("init", "full")}
+_STAGES = {"init": InitStage, "full": FullStage}
+
+
+def build_stages(config: RefinerConfig) -> list[Stage]:
+    """The stages `config.stage` asks for, in order (`full` = init, then refinement).
+
+    Raises:
+        RefinerError: a stage is not available; says which and what to run instead.
+    """
+    return [_STAGES[name](config) for name in STAGE_CHAIN[config.stage]]
+

@@ -1,0 +1,221 @@
+"""Bag transport: replay a rosbag2 bag (MCAP or sqlite3) through the pipeline into a new MCAP bag.
+
+Every synchronised frame of the input is processed (the worker waits rather than drop: a bag is not
+live). The output bag is written as the run goes; Ctrl-C, a crash or a damaged input leave it valid and
+readable with every frame finished so far. An existing output is never overwritten.
+"""
+from __future__ import annotations
+
+import logging
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+from tqdm import tqdm
+
+from avatarpose_core.people import PeopleFrame
+from avatarpose_core.rosmsg import BagError, BagReader, BagWriter, RosMsgError, get_typestore, people_from_msg
+from avatarpose_core.rosmsg.qos import qos_name_of
+
+from ..config import RefinerConfig
+from ..errors import RefinerError
+from ..evaluation import GroundTruthScore, score_against_ground_truth
+from ..overlay import draw_people, side_by_side
+from ..pipeline import RefinerPipeline
+
+log = logging.getLogger(__name__)
+GROUND_TRUTH_TOPIC = "/groundtruth/people"
+
+
+@dataclass
+class BagRun:
+    """What a bag run did (the CLI prints it as the summary)."""
+
+    input: Path
+    output: Path
+    picture: Path | None
+    config: RefinerConfig
+    cameras: list[str]
+    frames: int = 0
+    published: int = 0
+    people: int = 0
+    tracks: int = 0
+    seconds: float = 0.0
+    startup_s: float = 0.0
+    interrupted: bool = False
+    error: str | None = None
+    input_damage: str | None = None
+    warnings: list[str] = field(default_factory=list)
+    scores: dict[str, GroundTruthScore | None] = field(default_factory=dict)
+    results: list[PeopleFrame] = field(default_factory=list)
+    pipeline: RefinerPipeline | None = None
+
+
+def picture_path(out: Path) -> Path:
+    """Where the summary picture of output bag `out` goes: next to it, `<out>.png`."""
+    return out.parent / f"{out.name}.png"
+
+
+def discover_cameras(topics: dict[str, object], config: RefinerConfig) -> list[str]:
+    """Camera namespaces of a bag: every `/<ns>/<keypoints_topic>` or `/<ns>/<camera_info_topic>`."""
+    found = set()
+    for suffix in (config.keypoints_topic, config.camera_info_topic):
+        pattern = re.compile(rf"^/([^/]+)/{re.escape(suffix.strip('/'))}$")
+        found.update(m.group(1) for t in topics if (m := pattern.match(t)))
+    return sorted(found, key=lambda c: (len(c), c))
+
+
+def usable_cameras(topics: dict[str, object], config: RefinerConfig, warnings: list[str]) -> list[str]:
+    """The configured (or discovered) cameras whose required topics the bag has; the others are named."""
+    wanted = config.cameras or discover_cameras(topics, config)
+    usable = []
+    for camera in wanted:
+        required = [] if config.people_in_topic else [config.topic(camera, config.keypoints_topic)]
+        if not config.calibration:
+            required.append(config.topic(camera, config.camera_info_topic))
+        if missing := [t for t in required if t not in topics]:
+            warnings.append(f"camera {camera}: topic {', '.join(missing)} not in the bag; camera {camera} left out")
+            log.warning(warnings[-1])
+            continue
+        usable.append(camera)
+    if not usable:
+        raise RefinerError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'}); "
+                           f"it has topics {', '.join(sorted(topics))}")
+    if not config.calibration and "/tf_static" not in topics:
+        raise RefinerError("the bag has no /tf_static (camera poses); give a calibration folder (--calibration)")
+    if config.people_in_topic and config.people_in_topic not in topics:
+        raise RefinerError(f"topic {config.people_in_topic} (people_in_topic) is not in the bag")
+    return usable
+
+
+def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, copy_inputs: bool = False,
+            progress: bool = True) -> BagRun:
+    """Run the refiner over every frame of `bag_in`, writing the outputs (and the inputs, if asked) to `bag_out`.
+
+    Raises:
+        RefinerError: `bag_out` (or its picture) exists, the input is unusable, a stage is unavailable.
+        KeyboardInterrupt is caught: the run ends with `interrupted` set and a valid output bag.
+    """
+    start = time.perf_counter()
+    bag_in, bag_out = Path(bag_in), Path(bag_out)
+    picture = picture_path(bag_out)
+    for target in (bag_out, picture):
+        if target.exists():
+            raise RefinerError(f"{target} exists already; not overwriting it")
+    try:
+        reader = BagReader(bag_in).open()
+    except BagError as exc:
+        raise RefinerError(str(exc)) from exc
+    store = get_typestore()
+    try:
+        topics = reader.topics
+        run = BagRun(bag_in, bag_out, None, config, [], input_damage=reader.damage)
+        if reader.damage:
+            run.warnings.append(f"input bag damaged: {reader.damage}")
+        run.cameras = usable_cameras(topics, config, run.warnings)
+        config = config.replace(cameras=run.cameras)
+        run.config = config
+        with BagWriter(bag_out, typestore=store) as writer:
+            pipeline = RefinerPipeline(config, lambda topic, _type, stamp, msg: writer.write(topic, stamp, msg), has_topic=lambda t: t in topics, threaded=False,
+                                       block=True, keep_results=True, typestore=store)
+            run.pipeline = pipeline
+            from ..outputs import output_topics
+            for out in output_topics(config).values():
+                writer.add_topic(out.topic, out.msgtype, qos=out.qos)
+            inputs = [t for t in pipeline.subscriptions() if t in topics]
+            copied = _add_copied_topics(writer, topics, store) if copy_inputs else set()
+            wanted = sorted(set(inputs) | copied | ({GROUND_TRUTH_TOPIC} & set(topics)))
+            truth: dict[int, PeopleFrame] = {}
+            run.startup_s = time.perf_counter() - start
+            frames_total = _expected_frames(topics, pipeline)
+            with tqdm(total=frames_total, unit="frame", desc="refiner", disable=not progress) as bar:
+                try:
+                    for topic, _, stamp, msg in reader.messages(wanted):
+                        if topic in copied:
+                            writer.write(topic, stamp, msg)
+                        if topic == GROUND_TRUTH_TOPIC:
+                            _add_truth(truth, msg, run)
+                        elif topic in inputs:
+                            pipeline.feed(topic, msg)
+                            bar.update(pipeline.stats.frames - bar.n)
+                    pipeline.finish()
+                except (BagError, RosMsgError) as exc:
+                    run.error = f"{exc}; kept every frame finished before it"
+                    log.error(run.error)
+                    pipeline.finish()  # what was read before the damage is still processed
+                except KeyboardInterrupt:
+                    run.interrupted = True
+                    log.warning("interrupted: closing %s with the %d frames finished", bag_out,
+                                pipeline.stats.published)
+                bar.update(pipeline.stats.frames - bar.n)
+        run.results = pipeline.results or []
+        _fill_counts(run, pipeline)
+        run.scores["init" if config.stage == "init" else config.stage] = score_against_ground_truth(
+            run.results, truth, int(config.slop * 1e9))
+        run.picture = write_picture(picture, pipeline)
+        for key, count in pipeline.assembler.problems.items():
+            run.warnings.append(f"{key} ({count} frames)")
+        for camera, last in pipeline.stats.stopped_cameras.items():
+            run.warnings.append(f"camera {camera} stopped (last stamp {last} ns); continued on "
+                                f"{', '.join(pipeline.active_cameras)}")
+        if pipeline.stats.out_of_order:
+            run.warnings.append(f"{pipeline.stats.out_of_order} frames out of stamp order dropped")
+    finally:
+        reader.close()
+    run.seconds = time.perf_counter() - start
+    return run
+
+
+def _expected_frames(topics, pipeline: RefinerPipeline) -> int | None:
+    counts = [topics[t].count for st in pipeline.streams.values() for t in st.synced[:1] if t in topics]
+    return max(counts) if counts else None
+
+
+def _add_copied_topics(writer: BagWriter, topics, store) -> set[str]:
+    copied = set()
+    for name, info in topics.items():
+        if name in writer.topics:
+            log.warning("not copying input topic %s: the refiner writes that topic", name)
+            continue
+        if info.msgtype not in store.types:
+            log.warning("not copying input topic %s: type %s is unknown here", name, info.msgtype)
+            continue
+        qos = next((q for q in (qos_name_of(p) for p in info.qos) if q), None)
+        writer.add_topic(name, info.msgtype, qos=qos)
+        copied.add(name)
+    return copied
+
+
+def _add_truth(truth: dict[int, PeopleFrame], msg, run: BagRun) -> None:
+    try:
+        frame = people_from_msg(msg, len(truth), topic=GROUND_TRUTH_TOPIC)
+    except RosMsgError as exc:
+        run.warnings.append(str(exc))
+        return
+    truth[frame.stamp_ns] = frame
+
+
+def _fill_counts(run: BagRun, pipeline: RefinerPipeline) -> None:
+    run.frames, run.published = pipeline.stats.frames, pipeline.stats.published
+    run.people = sum(len(f.people) for f in run.results)
+    run.tracks = len(pipeline.people_state)
+
+
+def write_picture(path: Path, pipeline: RefinerPipeline) -> Path | None:
+    """Skeletons of the newest frame over (up to) two camera images, as a PNG at `path` (atomically)."""
+    if pipeline.last_published is None:
+        return None
+    frame, people = pipeline.last_published
+    views = [v for v in frame.views.values() if v.image is not None][:2]
+    if not views:
+        return None
+    picture = side_by_side([draw_people(v.image, v.camera, people) for v in views])
+    ok, data = cv2.imencode(".png", cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
+    if not ok:
+        return None
+    tmp = path.parent / f".{path.name}.partial"
+    tmp.write_bytes(data.tobytes())
+    tmp.rename(path)
+    return path
