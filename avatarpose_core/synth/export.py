@@ -4,7 +4,8 @@ Folder layout:
     images/camN/000000.png      RGB
     masks/camN/000000.png       union mask 0/255
     calibration/intri.yml, extri.yml   OpenCV (cameras' writer)
-    keypoints.json              per frame, per camera, the detected people (NaN -> null)
+    keypoints.json              per frame, per camera, the detected people (NaN -> null; gt_person is the
+                                ground-truth index of each, for evaluation only)
     ground_truth.npz            SMPL parameters, 24 SMPL joints and detector-skeleton keypoints, (T, P, ...)
     ground_truth.json           the same SMPL parameters and joints, readable
     evaluation.npz              per-person instance (T, C, H, W) int8 and depth (T, C, H, W) float32 maps
@@ -116,8 +117,10 @@ def write_folder(capture: SynthCapture, out_dir: str | Path) -> Path:
                                  root / "calibration" / "extri.yml")
         keypoints = {"skeleton": capture.skeleton, "frames": [
             {"index": f.index, "stamp_ns": f.stamp_ns, "views": {
-                name: [{"person_id": kp.person_id, "points": _nan_to_none(kp.points), "scores": _nan_to_none(kp.scores)}
-                       for kp in view.keypoints] for name, view in f.views.items()}}
+                name: [{"person_id": kp.person_id, "points": _nan_to_none(kp.points), "scores": _nan_to_none(kp.scores),
+                        "gt_person": owner}
+                       for kp, owner in zip(view.keypoints, capture.detection_owner[f.index][name])]
+                for name, view in f.views.items()}}
             for f in capture.frames]}
         (root / "keypoints.json").write_text(json.dumps(keypoints) + "\n")
         arrays = ground_truth_arrays(capture)

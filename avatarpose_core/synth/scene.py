@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
-from avatarpose_core.capture import MultiViewFrame, ViewFrame
+from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
 from avatarpose_core.synth.detector import DetectorNoise, detect
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
@@ -102,11 +102,14 @@ class SynthCapture:
     Attributes:
         config: what it was made from; motion_name: the motion's name.
         cameras: camera name -> Camera ("cam0", ...).
-        frames: one MultiViewFrame per frame (images, union masks, detected keypoints).
+        frames: one MultiViewFrame per frame (images, union masks, detected keypoints: in random order
+            and with person_id -1, as a detector gives them).
         ground_truth: one PeopleFrame per frame (SMPL parameters, 24 SMPL joints; track_id = person index).
         gt_keypoints: per frame (P, J, 3) world keypoints in `skeleton` order (what the detector saw).
         instance: per frame, camera name -> (H, W) int16 person index (-1 none). Evaluation only.
         depth: per frame, camera name -> (H, W) float32 depth (+inf none). Evaluation only.
+        detection_owner: per frame, camera name -> the person index of each detection of that view
+            (parallel to `frames[t].views[name].keypoints`). Evaluation only.
         skeleton: keypoint joint set.
     """
 
@@ -118,7 +121,13 @@ class SynthCapture:
     gt_keypoints: list[np.ndarray]
     instance: list[dict[str, np.ndarray]] = field(default_factory=list)
     depth: list[dict[str, np.ndarray]] = field(default_factory=list)
+    detection_owner: list[dict[str, list[int]]] = field(default_factory=list)
     skeleton: str = "body25"
+
+    def detections_by_person(self, frame: int, camera: str) -> dict[int, PersonKeypoints2D]:
+        """Ground-truth person index -> that person's detection in one view (evaluation only)."""
+        view = self.frames[frame].views[camera]
+        return dict(zip(self.detection_owner[frame][camera], view.keypoints))
 
     def person_mask(self, frame: int, camera: str, person: int) -> np.ndarray:
         """(H, W) bool exact mask of one person (evaluation only)."""
@@ -232,14 +241,14 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
 
     noise = config.noise
     mask_errors = MaskErrors() if config.mask_errors else None
-    frames, truth, gt_kp, instances, depths = [], [], [], [], []
+    frames, truth, gt_kp, instances, depths, owners = [], [], [], [], [], []
     model_id = getattr(body_model, "model_id", "")
     for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
         stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
         meshes = [PersonMesh(posed[p][t], faces, canonical[p], regions[p], appearances[p],
                              vertex_normals(posed[p][t], faces)) for p in range(P)]
         kp_t = np.stack([keypoints[p][t] for p in range(P)])
-        views, inst_t, depth_t = {}, {}, {}
+        views, inst_t, depth_t, owners_t = {}, {}, {}, {}
         for c, (name, cam) in enumerate(cameras.items()):
             view_rng = np.random.default_rng([config.seed, t, c])
             render = render_view(cam, backgrounds[name], meshes, lighting, noise_sigma=config.image_noise,
@@ -247,7 +256,10 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
             mask = render.union_mask
             if mask_errors is not None:
                 mask = degrade_mask(mask, view_rng, mask_errors)
-            detections = detect(cam, kp_t, render, config.skeleton, noise, view_rng)
+            found = detect(cam, kp_t, render, config.skeleton, noise, view_rng)
+            found = [found[i] for i in view_rng.permutation(len(found))]  # a detector lists people in no order
+            owners_t[name] = [kp.person_id for kp in found]
+            detections = [PersonKeypoints2D(kp.points, kp.scores, kp.skeleton) for kp in found]  # identity unknown
             views[name] = ViewFrame(cam, render.image, mask.astype(np.uint8) * np.uint8(255), detections)
             inst_t[name], depth_t[name] = render.instance, render.depth
         frames.append(MultiViewFrame(t, stamp, views))
@@ -257,4 +269,5 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
         gt_kp.append(kp_t)
         instances.append(inst_t)
         depths.append(depth_t)
-    return SynthCapture(config, motion.name, cameras, frames, truth, gt_kp, instances, depths, config.skeleton)
+        owners.append(owners_t)
+    return SynthCapture(config, motion.name, cameras, frames, truth, gt_kp, instances, depths, owners, config.skeleton)

@@ -29,12 +29,14 @@ def test_clean_detector_gives_the_projected_keypoints(body_model, pair_motion, s
                          skeleton=skeleton, seed=1)
     capture = make_scene(config, body_model=body_model, motion=pair_motion)
     for t, frame in enumerate(capture.frames):
-        for view in frame.views.values():
+        for name, view in frame.views.items():
             assert view.camera.has_distortion
-            assert sorted(kp.person_id for kp in view.keypoints) == [0, 1]
-            for kp in view.keypoints:
+            assert [kp.person_id for kp in view.keypoints] == [-1, -1]  # identities are not detected
+            by_person = capture.detections_by_person(t, name)
+            assert sorted(by_person) == [0, 1]
+            for person, kp in by_person.items():
                 assert kp.skeleton == skeleton
-                gt = capture.gt_keypoints[t][kp.person_id]
+                gt = capture.gt_keypoints[t][person]
                 inside = view.camera.visible(gt)
                 np.testing.assert_allclose(kp.points[inside], view.camera.project(gt)[inside], atol=1e-3)
                 np.testing.assert_array_equal(kp.scores[inside], 1.0)
@@ -64,13 +66,13 @@ def test_joints_hidden_by_the_other_person_are_dropped_or_snapped(body_model, pa
     dropped = scene_behind(body_model, pair_motion, dataclasses.replace(base, occluded_drop=1.0))
     hidden = occluded_joints(dropped)
     assert 3 <= hidden.sum() < 25  # the nearer person hides part of the farther one
-    kp = {k.person_id: k for k in dropped.frames[0].views["cam0"].keypoints}
+    kp = dropped.detections_by_person(0, "cam0")
     assert (kp[0].scores[hidden] == 0).all() and (kp[0].scores[~hidden] > 0).all()
     assert (kp[1].scores > 0).all()
 
     snapped = scene_behind(body_model, pair_motion, dataclasses.replace(base, occluded_snap=1.0))
     cam = snapped.frames[0].views["cam0"].camera
-    kp0 = next(k for k in snapped.frames[0].views["cam0"].keypoints if k.person_id == 0)
+    kp0 = snapped.detections_by_person(0, "cam0")[0]
     other = cam.project(snapped.gt_keypoints[0][1])
     mirror = mirror_permutation("body25")
     for j in np.flatnonzero(hidden):
@@ -81,8 +83,8 @@ def test_joints_hidden_by_the_other_person_are_dropped_or_snapped(body_model, pa
 def test_limb_swaps_exchange_left_and_right(body_model, pair_motion):
     capture = scene_behind(body_model, pair_motion, DetectorNoise(swap_limb=1.0))
     cam = capture.frames[0].views["cam0"].camera
-    for kp in capture.frames[0].views["cam0"].keypoints:
-        uv = cam.project(capture.gt_keypoints[0][kp.person_id])
+    for person, kp in capture.detections_by_person(0, "cam0").items():
+        uv = cam.project(capture.gt_keypoints[0][person])
         mirror = mirror_permutation("body25")
         for left in limb_groups("body25"):
             np.testing.assert_allclose(kp.points[left], uv[mirror[left]], atol=1e-3)

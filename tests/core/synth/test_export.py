@@ -60,7 +60,8 @@ def test_folder_reads_back(tmp_path, capture):
     assert kp["skeleton"] == "body25" and len(kp["frames"]) == 2
     first = kp["frames"][0]["views"]["cam0"]
     ours = capture.frames[0].views["cam0"].keypoints
-    assert [p["person_id"] for p in first] == [k.person_id for k in ours]
+    assert [p["gt_person"] for p in first] == capture.detection_owner[0]["cam0"]
+    np.testing.assert_allclose(np.array(first[0]["points"], float).reshape(-1, 2), ours[0].points, atol=1e-4)
     with np.load(root / "ground_truth.npz") as gt:
         assert gt["body_pose"].shape == (2, 2, 69) and gt["joints"].shape == (2, 2, 24, 3)
         np.testing.assert_allclose(gt["joints"][1, 0], capture.ground_truth[1].people[0].joints)
