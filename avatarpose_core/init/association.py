@@ -15,7 +15,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from avatarpose_core.cameras.camera import Camera
-from avatarpose_core.init.triangulation import metric_reprojection_error, ray_distances
+from avatarpose_core.init.triangulation import metric_reprojection_error, ray_distances, triangulate_dlt
 
 
 @dataclass(frozen=True)
@@ -135,7 +135,10 @@ def cluster_free_people(geom: ViewGeometry, views: list[np.ndarray], taken: list
     group = np.arange(n)               # cluster label of each node
     members: dict[int, set[int]] = {k: {k} for k in range(n)}
     iu, ju = np.nonzero(np.triu(cost < config.pair_threshold, 1))
-    for k in np.argsort(cost[iu, ju], kind="stable"):
+    # Two views alone cannot tell a person from a "ghost" (rays of two different people can meet, e.g.
+    # along the baseline of opposite cameras): pairs confirmed by more other views go first.
+    confirm = _confirmations(geom, views, taken, [nodes[i] for i in iu], [nodes[j] for j in ju], config)
+    for k in np.lexsort((cost[iu, ju], -confirm)):
         ga, gb = group[iu[k]], group[ju[k]]
         if ga == gb:
             continue
@@ -156,3 +159,26 @@ def cluster_free_people(geom: ViewGeometry, views: list[np.ndarray], taken: list
             for x in m:
                 taken[nodes[x][0]][nodes[x][1]] = True
     return out
+
+
+def _confirmations(geom: ViewGeometry, views: list[np.ndarray], taken: list[np.ndarray],
+                   first: list[tuple[int, int]], second: list[tuple[int, int]],
+                   config: AssociationConfig) -> np.ndarray:
+    """(K,) number of other views holding a free detection that the 3D skeleton of each pair explains."""
+    K = len(first)
+    if K == 0:
+        return np.zeros(0, dtype=np.int64)
+    P_pairs = np.stack([geom.P[[a, b]] for (a, _), (b, _) in zip(first, second)])       # (K, 2, 3, 4)
+    obs = np.stack([np.stack([views[a][p], views[b][q]]) for (a, p), (b, q) in zip(first, second)])
+    w = np.where(obs[..., 2] >= config.min_score, np.minimum(obs[..., 2], 1.0), 0.0)      # (K, 2, J)
+    X = triangulate_dlt(P_pairs[:, None], np.swapaxes(obs[..., :2], 1, 2), np.swapaxes(w, 1, 2))  # (K, J, 3)
+    count = np.zeros(K, dtype=np.int64)
+    for v, people in enumerate(views):
+        free = np.nonzero(~taken[v])[0]
+        if len(free) == 0:
+            continue
+        cost = anchor_costs(geom, v, X, people[free], config)                           # (K, F)
+        explained = (cost < config.anchor_threshold).any(1)
+        involved = np.array([a == v or b == v for (a, _), (b, _) in zip(first, second)])
+        count += explained & ~involved
+    return count

@@ -1,5 +1,6 @@
 """Synthetic cameras and BODY_25 people with known 3D joints, for the initialisation tests."""
 import numpy as np
+import torch
 
 from avatarpose_core.cameras import Camera
 
@@ -64,3 +65,20 @@ def observe(camera: Camera, joints: np.ndarray, score: float = 0.9) -> np.ndarra
     uv = camera.project(joints)
     ok = camera.visible(joints)
     return np.concatenate([np.where(ok[:, None], uv, np.nan), np.where(ok, score, 0.0)[:, None]], axis=1)
+
+
+def smpl_people(model, P=2, F=8, seed=0):
+    """P people over F frames, smooth motion, standing upright in the Z-up world; (params, body25 joints)."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.linspace(0, 1, F)
+    betas = torch.randn(P, 10, generator=g) * 0.8
+    go = (torch.tensor([[np.pi / 2, 0, 0]]) + 0.2 * torch.randn(P, 1, 3, generator=g)
+          + 0.3 * t[None, :, None] * torch.tensor([0, 0, 1.0])).reshape(P * F, 3)
+    bp = 0.3 * torch.randn(P, 1, 69, generator=g) * torch.ones(P, F, 1) + 0.05 * t[None, :, None]
+    for j in (3, 6, 9, 10, 11, 22, 23):             # spine, feet, hands unrotated
+        bp[..., 3 * (j - 1):3 * j] = 0.0
+    tr = (torch.tensor([[-0.6, 0.0, 1.0], [0.6, 0.0, 1.0]])[:P, None] + 0.1 * t[None, :, None]).reshape(P * F, 3)
+    with torch.no_grad():
+        out = model(betas.repeat_interleave(F, 0), go, bp.reshape(P * F, 69), tr)
+        kp = model.keypoints(out.vertices, out.joints, "body25").reshape(P, F, 25, 3).double().numpy()
+    return betas.numpy(), kp

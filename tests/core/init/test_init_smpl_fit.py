@@ -6,9 +6,9 @@ import torch
 from avatarpose_core.body import load_body_model
 from avatarpose_core.init.fit2d import fit_smpl_to_2d
 from avatarpose_core.init.keypoint_skinning import KeypointSkinner
-from avatarpose_core.init.smpl_fit import ZERO_POSE_JOINTS, SMPLFitConfig, fit_smpl_to_joints, kabsch
+from avatarpose_core.init.smpl_fit import SMPLFitConfig, fit_smpl_to_joints, kabsch
 
-from .rig import observe, ring
+from .rig import observe, ring, smpl_people
 
 
 @pytest.fixture(scope="module")
@@ -17,23 +17,6 @@ def model():
     torch.set_num_threads(1)          # tiny batches: threading only costs on a shared 2-core machine
     yield load_body_model()
     torch.set_num_threads(threads)
-
-
-def smpl_people(model, P=2, F=8, seed=0):
-    """P people over F frames, smooth motion, standing upright in the Z-up world; (params, body25 joints)."""
-    g = torch.Generator().manual_seed(seed)
-    t = torch.linspace(0, 1, F)
-    betas = torch.randn(P, 10, generator=g) * 0.8
-    go = (torch.tensor([[np.pi / 2, 0, 0]]) + 0.2 * torch.randn(P, 1, 3, generator=g)
-          + 0.3 * t[None, :, None] * torch.tensor([0, 0, 1.0])).reshape(P * F, 3)
-    bp = 0.3 * torch.randn(P, 1, 69, generator=g) * torch.ones(P, F, 1) + 0.05 * t[None, :, None]
-    for j in ZERO_POSE_JOINTS:
-        bp[..., 3 * (j - 1):3 * j] = 0.0
-    tr = (torch.tensor([[-0.6, 0.0, 1.0], [0.6, 0.0, 1.0]])[:P, None] + 0.1 * t[None, :, None]).reshape(P * F, 3)
-    with torch.no_grad():
-        out = model(betas.repeat_interleave(F, 0), go, bp.reshape(P * F, 69), tr)
-        kp = model.keypoints(out.vertices, out.joints, "body25").reshape(P, F, 25, 3).double().numpy()
-    return betas.numpy(), kp
 
 
 def test_keypoint_skinner_matches_mesh_regression(model):

@@ -1,0 +1,100 @@
+"""Initialiser: windows of MultiViewFrames -> tracked PeopleFrames; bad input handled clearly."""
+import numpy as np
+import pytest
+import torch
+
+from avatarpose_core.body import load_body_model
+from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
+from avatarpose_core.init.errors import InitError
+from avatarpose_core.init.initialiser import InitConfig, Initialiser
+from avatarpose_core.init.sequence import TemporalConfig
+from avatarpose_core.init.tracking import TrackerConfig
+
+from .rig import body25, observe, ring, smpl_people
+
+
+def make_frame(cams, index, people, drop=(), extra=None):
+    """A MultiViewFrame of `people` (list of (25, 3) joints) seen by every camera not in `drop`."""
+    views = {}
+    for cam in cams:
+        if cam.name in drop:
+            continue
+        kps = [PersonKeypoints2D.from_array(observe(cam, X).astype(np.float32), "body25") for X in people]
+        if extra is not None and cam.name in extra:
+            kps.append(extra[cam.name])
+        views[cam.name] = ViewFrame(camera=cam, keypoints=kps)
+    return MultiViewFrame(index=index, stamp_ns=index * 40_000_000, views=views)
+
+
+def walkers(f):
+    return [body25((-0.8 + 0.02 * f, 0.0), 0.0), body25((0.8, 0.3 - 0.02 * f), np.pi)]
+
+
+@pytest.fixture(scope="module")
+def model():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield load_body_model()
+    torch.set_num_threads(threads)
+
+
+def test_windows_keep_track_ids_and_shapes(model):
+    cams = ring(4)
+    _, truth = smpl_people(model, P=2, F=8)                  # (2, 8, 25, 3) body model keypoints
+    config = InitConfig(temporal=TemporalConfig(sigma=0.0))   # exact 2D: smoothing could only blur
+    init = Initialiser({c.name: c for c in cams}, config, body_model=model)
+    frames = [make_frame(cams, f, list(truth[:, f])) for f in range(8)]
+    first, second = init.process_window(frames[:4]), init.process_window(frames[4:])
+    assert [len(p) for p in first + second] == [2] * 8
+    assert len({tuple(sorted(p.track_ids)) for p in first + second}) == 1
+    for pf in first + second:
+        for person in pf.people:
+            assert person.joint_set == "body25" and person.body_model == model.model_id
+            err = min(np.linalg.norm(person.joints - X, axis=1).mean() for X in truth[:, pf.index])
+            assert err < 0.015, err
+    a = first[0].people[0]
+    np.testing.assert_array_equal(a.betas, second[-1].get(a.track_id).betas)   # shape kept across windows
+    assert first[1].stamp_ns == 40_000_000
+
+
+def test_bad_input_is_handled():
+    cams = ring(4)
+    init = Initialiser({c.name: c for c in cams}, InitConfig(fit_smpl=False))
+    assert init.process_window([]) == []
+    # frame 0: nobody anywhere; frame 1: cam2 missing, cam0 has NaN and out-of-image joints
+    frames = [MultiViewFrame(0, 0, {c.name: ViewFrame(camera=c) for c in cams})]
+    f1 = make_frame(cams, 1, walkers(1), drop=("cam2",))
+    kp = f1.views["cam0"].keypoints[0]
+    kp.points[3] = np.nan
+    kp.points[4] = (5000.0, -300.0)
+    frames.append(f1)
+    # frame 2: five people (more than the two walking) and one more seen by cam1 only
+    many = walkers(2) + [body25((x, -1.5), 0.5) for x in (-1.2, 0.0, 1.2)]
+    lonely = PersonKeypoints2D.from_array(observe(cams[1], body25((2.5, 2.5))).astype(np.float32), "body25")
+    frames.append(make_frame(cams, 2, many, extra={"cam1": lonely}))
+    out = init.process_window(frames)
+    assert len(out[0]) == 0 and len(out[1]) == 2 and len(out[2]) == 5
+    for person in out[1].people:
+        assert np.isfinite(person.joints).all() and person.body_model == ""
+    capped = Initialiser({c.name: c for c in cams}, InitConfig(fit_smpl=False, tracker=TrackerConfig(max_people=3)))
+    assert len(capped.process_window([make_frame(cams, 0, many)])[0]) == 3
+
+
+def test_inconsistent_input_raises_naming_the_camera():
+    cams = ring(3)
+    init = Initialiser({c.name: c for c in cams}, InitConfig(fit_smpl=False))
+    coco = PersonKeypoints2D(points=np.zeros((17, 2)), scores=np.ones(17), skeleton="coco17")
+    frame = make_frame(cams, 0, walkers(0), extra={"cam2": coco})
+    with pytest.raises(InitError, match="camera 'cam2'.*coco17"):
+        init.process_window([frame])
+    moved = cams[1].replace(t=cams[1].t + 0.1)
+    other = MultiViewFrame(0, 0, {"cam1": ViewFrame(camera=moved, keypoints=make_frame(cams, 0, walkers(0))
+                                                    .views["cam1"].keypoints)})
+    with pytest.raises(InitError, match="camera 'cam1'.*differs"):
+        Initialiser({c.name: c for c in cams}, InitConfig(fit_smpl=False)).process_window([other])
+    weird = PersonKeypoints2D(points=np.zeros((5, 2)), scores=np.ones(5), skeleton="hand5")
+    with pytest.raises(InitError, match="not supported"):
+        Initialiser({c.name: c for c in cams}, InitConfig(fit_smpl=False)).process_window(
+            [MultiViewFrame(0, 0, {"cam0": ViewFrame(camera=cams[0], keypoints=[weird])})])
+    with pytest.raises(InitError, match="no cameras"):
+        Initialiser({}, InitConfig(fit_smpl=False))
