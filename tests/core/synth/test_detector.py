@@ -125,3 +125,10 @@ def test_confidences_lower_when_occluded():
 def test_unknown_level_is_refused():
     with pytest.raises(ValueError, match="unknown detector noise level"):
         DetectorNoise.level("perfect")
+
+
+def test_distorted_cameras_still_see_a_closed_room(clean):
+    for t in range(len(clean.frames)):
+        for name, cam in clean.cameras.items():
+            assert cam.dist[0] < -0.04
+            assert np.isfinite(clean.depth[t][name]).all()
