@@ -129,8 +129,8 @@ def person_heights(uv: np.ndarray, skeleton: str) -> np.ndarray:
     names = get_joint_set(skeleton).names
     words = ("shoulder", "elbow", "wrist", "hip", "knee", "ankle")
     idx = [i for i, n in enumerate(names) if any(w in n.lower() for w in words) and "mid" not in n.lower()]
-    v = uv[:, idx, 1]
-    return np.nanmax(v, axis=1) - np.nanmin(v, axis=1)
+    v = uv[:, idx, 1]  # NaN rows (joints out of view) are ignored; a person with none gets -inf
+    return np.fmax.reduce(v, axis=1, initial=-np.inf) - np.fmin.reduce(v, axis=1, initial=np.inf)
 
 
 def _beta(rng: np.random.Generator, ab: tuple[float, float] | None, n: int) -> np.ndarray:

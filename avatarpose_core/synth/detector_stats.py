@@ -60,8 +60,7 @@ class DetectionTally:
         """
         P = len(gt_uv)
         v = np.where(gt_valid, gt_uv[..., 1], np.nan)
-        with np.errstate(all="ignore"):
-            heights = np.nanmax(v, axis=1) - np.nanmin(v, axis=1) if P else np.zeros(0)
+        heights = np.fmax.reduce(v, axis=1, initial=-np.inf) - np.fmin.reduce(v, axis=1, initial=np.inf)
         used = [np.zeros(len(c), bool) for c in candidates]
         for p in range(P):
             h = heights[p]
