@@ -143,9 +143,12 @@ def _decimate(vertices: np.ndarray, faces: np.ndarray, target_vertices: int):
 
 
 def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, np.ndarray], dict]:
-    import anny
-    import trimesh
-    from anny.shape_distribution import SimpleShapeDistribution
+    try:
+        import anny
+        import trimesh
+        from anny.shape_distribution import SimpleShapeDistribution
+    except ImportError as exc:
+        raise SystemExit(f"build_open_model needs anny==0.6.2 in a separate venv (see the module docstring): {exc}")
 
     torch.manual_seed(seed)
     model = anny.Anny()
