@@ -36,7 +36,7 @@ def smpl_like_arrays():
     }
 
 
-def _write_chumpy_pickle(path, arrays, extra=None):
+def _write_chumpy_pickle(path, arrays, extra=None, protocol=2):
     """Write a pickle like SMPL's: chumpy `Ch` objects (a stand-in registered as chumpy.ch.Ch), a CSC matrix."""
     chumpy, chumpy_ch = types.ModuleType("chumpy"), types.ModuleType("chumpy.ch")
 
@@ -56,7 +56,7 @@ def _write_chumpy_pickle(path, arrays, extra=None):
         data["bs_style"], data["bs_type"] = "lbs", "lrotmin"
         data.update(extra or {})
         with open(path, "wb") as f:
-            pickle.dump(data, f, protocol=2)
+            pickle.dump(data, f, protocol=protocol)
     finally:
         del sys.modules["chumpy"], sys.modules["chumpy.ch"]
 
@@ -67,9 +67,10 @@ def _params(batch=2, seed=0):
             0.3 * torch.randn(batch, 69, generator=g), torch.randn(batch, 3, generator=g))
 
 
-def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_arrays):
+@pytest.mark.parametrize("protocol", [2, 0])  # SMPL files are protocol 2; 0 goes through copy_reg._reconstructor
+def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_arrays, protocol):
     np.savez(tmp_path / "SMPL_NEUTRAL.npz", **smpl_like_arrays)
-    _write_chumpy_pickle(tmp_path / "SMPL_NEUTRAL.pkl", smpl_like_arrays)
+    _write_chumpy_pickle(tmp_path / "SMPL_NEUTRAL.pkl", smpl_like_arrays, protocol=protocol)
     from_npz = load_body_model(tmp_path / "SMPL_NEUTRAL.npz")
     from_pkl = load_body_model(tmp_path / "SMPL_NEUTRAL.pkl")
     assert from_npz.model_id == from_pkl.model_id == "smpl"
