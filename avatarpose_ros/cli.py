@@ -51,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     io.add_argument("--dds", action="store_true", help="run live over plain DDS (cyclonedds) instead of rclpy")
     io.add_argument("--domain", type=int, default=None, help="DDS domain id (default: ROS_DOMAIN_ID or 0)")
     io.add_argument("--duration", type=float, default=None, help="--dds: stop after this many seconds")
+    io.add_argument("--idle-exit", type=float, default=None,
+                    help="--dds: stop once no input arrived for this many seconds (after the first message)")
+    io.add_argument("--loopback", action="store_true", help="--dds: stay on 127.0.0.1 (no multicast; tests, one machine)")
     io.add_argument("--no-progress", action="store_true", help="no progress bar")
     io.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     cfg = p.add_argument_group("parameters (override --config; see config/refiner.yaml)")
@@ -88,7 +91,7 @@ def print_summary(run) -> None:
         if score is None:
             print(f"  {stage}: no comparable /groundtruth/people in the bag")
         else:
-            print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm over {score.frames} frames; ground-truth people "
+            print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm ({score.compared_on}) over {score.frames} frames; ground-truth people "
                   f"found {score.found}/{score.gt_people} (all found in {score.frames_all_found}/{score.frames} frames)")
     for warning in run.warnings:
         print(f"  warning: {warning}")
@@ -126,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
             raise RefinerError("--out is for bag runs: give --bag IN too")
         if args.dds:
             from .transports.dds import run_dds
-            return run_dds(config, domain=args.domain, duration=args.duration)
+            return run_dds(config, domain=args.domain, duration=args.duration, loopback=args.loopback,
+                           idle_exit=args.idle_exit)
         if importlib.util.find_spec("rclpy") is None:
             print("refiner: rclpy is not available (ROS 2 is not installed or not sourced), so the ROS node "
                   "cannot start.\n  - with ROS 2: source /opt/ros/<distro>/setup.bash, then `ros2 run avatarpose_ros "

@@ -6,6 +6,7 @@ avatarpose_core.refine; until that exists, asking for it is a clear error, never
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import logging
 from typing import Protocol
@@ -39,19 +40,26 @@ def _initialiser_class():
     return module
 
 
+#: Init presets as InitConfig overrides (nested configs as dicts); the core defines none yet.
+INIT_PRESETS: dict[str, dict] = {"default": {}}
+
+
 def _init_config(module, preset: str):
-    """The Initialiser's config for `preset` (the class's `preset(name)` where it has one)."""
-    config_cls = next((getattr(module, n) for n in ("InitialiserConfig", "InitConfig") if hasattr(module, n)), None)
-    if config_cls is None:
-        return None
+    """The Initialiser's InitConfig for `preset` (the core's own `InitConfig.preset(name)` where it has one)."""
+    config_cls = module.InitConfig
     if hasattr(config_cls, "preset"):
         try:
             return config_cls.preset(preset)
         except Exception as exc:
             raise RefinerError(f"init stage: preset {preset!r}: {exc}") from exc
-    if preset != "default":
-        raise RefinerError(f"init stage: {config_cls.__name__} has no presets; use preset 'default'")
-    return config_cls()
+    if preset not in INIT_PRESETS:
+        raise RefinerError(f"init stage: unknown preset {preset!r}; choose from {', '.join(INIT_PRESETS)}")
+    config = config_cls()
+    changes = {}
+    for name, value in INIT_PRESETS[preset].items():
+        part = getattr(config, name)
+        changes[name] = dataclasses.replace(part, **value) if isinstance(value, dict) else value
+    return dataclasses.replace(config, **changes)
 
 
 class InitStage:
@@ -65,6 +73,11 @@ class InitStage:
         self._init_config = _init_config(self._module, config.preset)
         self._body_model = None
         self._initialiser = None
+
+    @property
+    def body_model(self):
+        """The body model the stage fits (loaded on first use)."""
+        return self._body()
 
     def _body(self):
         if self._body_model is None:

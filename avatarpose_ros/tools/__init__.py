@@ -1,0 +1,1 @@
+"""Command-line tools around the DDS transport: `play_bag` (like `ros2 bag play`) and `listen`."""

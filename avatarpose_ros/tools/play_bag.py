@@ -1,0 +1,96 @@
+"""Publish a bag's topics over DDS as ROS 2 topics, at the recorded rate (like `ros2 bag play`).
+
+    python -m avatarpose_ros.tools.play_bag BAG [--domain N] [--rate R] [--topics T ...] [--loopback]
+
+Each topic is offered with the QoS recorded in the bag (latched /tf_static included). Playback waits
+until every topic's readers we expect have matched (`--wait-for N` subscribers on the first keypoints or
+image topic, up to `--wait` seconds), so a refiner started just before misses nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from avatarpose_core.rosmsg import BagError, BagReader
+from avatarpose_core.rosmsg.qos import qos_name_of
+
+from ..errors import RefinerError
+
+log = logging.getLogger(__name__)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="refiner play", description=__doc__.split("\n\n")[0])
+    p.add_argument("bag", type=Path, help="rosbag2 bag (MCAP or sqlite3)")
+    p.add_argument("--domain", type=int, default=0, help="DDS domain id")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (0: as fast as possible)")
+    p.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    p.add_argument("--wait-for", type=int, default=0, help="subscribers to wait for on the main topics before playing")
+    p.add_argument("--wait", type=float, default=10.0, help="seconds to wait for them at most")
+    p.add_argument("--linger", type=float, default=1.0, help="seconds to stay up after the last message")
+    p.add_argument("--loopback", action="store_true", help="DDS on 127.0.0.1 only")
+    return p
+
+
+def play(bag_path: Path, domain: int, *, rate: float = 1.0, topics: list[str] | None = None, wait_for: int = 0,
+         wait: float = 10.0, linger: float = 1.0, loopback: bool = False) -> int:
+    """Publish the bag; returns the number of messages sent."""
+    from ..transports.dds import DdsNode
+    node = DdsNode(domain, loopback=loopback)
+    try:
+        reader = BagReader(bag_path).open()
+    except BagError as exc:
+        raise RefinerError(str(exc)) from exc
+    sent = 0
+    try:
+        available = reader.topics
+        names = [t for t in (topics or available) if t in available]
+        if missing := sorted(set(topics or []) - set(available)):
+            log.warning("not in %s: %s", bag_path, ", ".join(missing))
+        for name in names:
+            info = available[name]
+            qos = next((q for q in (qos_name_of(p) for p in info.qos) if q), None)
+            node.publisher(name, info.msgtype, qos)
+        main = [t for t in names if t.endswith("/keypoints")] or [t for t in names if "image" in t] or names
+        deadline = time.monotonic() + wait
+        while wait_for and time.monotonic() < deadline and min(node.matched_subscribers(t) for t in main) < wait_for:
+            time.sleep(0.05)
+        if wait_for and min(node.matched_subscribers(t) for t in main) < wait_for:
+            log.warning("only %d subscriber(s) matched after %.1f s; playing anyway",
+                        min(node.matched_subscribers(t) for t in main), wait)
+        t0_wall, t0_bag = time.monotonic(), None
+        for topic, _, stamp, msg in reader.messages(names):
+            t0_bag = stamp if t0_bag is None else t0_bag
+            if rate > 0:
+                delay = (stamp - t0_bag) / 1e9 / rate - (time.monotonic() - t0_wall)
+                if delay > 0:
+                    time.sleep(delay)
+            node.publish(topic, msg)
+            sent += 1
+        time.sleep(linger)
+    finally:
+        reader.close()
+        node.close()
+    return sent
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        sent = play(args.bag, args.domain, rate=args.rate, topics=args.topics, wait_for=args.wait_for,
+                    wait=args.wait, linger=args.linger, loopback=args.loopback)
+    except RefinerError as exc:
+        print(f"refiner play: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    print(f"published {sent} messages from {args.bag} on DDS domain {args.domain}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
