@@ -46,14 +46,16 @@ def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
 def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
                  tracker_config: TrackerConfig = TrackerConfig(),
                  temporal: TemporalConfig = TemporalConfig(),
-                 assembly: AssemblyConfig = AssemblyConfig()) -> tuple[TrackedSequence, float]:
+                 assembly: AssemblyConfig = AssemblyConfig(),
+                 use_candidates: bool = True) -> tuple[TrackedSequence, float]:
     """Assemble, associate, triangulate, track and clean; returns the tracks and the seconds it took."""
     start = time.perf_counter()
     tracker = MultiPersonTracker(geometry, 25, tracker_config)
     estimates = []
     for f in range(len(detections[0])):
         views = [people_arrays(view[f], assembly) for view in detections]
-        estimates.append(tracker.step(f, views))
+        candidates = [view[f].candidates for view in detections] if use_candidates else None
+        estimates.append(tracker.step(f, views, candidates))
     seq = clean_tracks(collect_tracks(estimates, 25), temporal)
     return seq, time.perf_counter() - start
 

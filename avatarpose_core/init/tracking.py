@@ -14,7 +14,7 @@ import numpy as np
 
 from avatarpose_core.init.association import (
     AssociationConfig, Cluster, ViewGeometry, claim_by_anchors, cluster_free_people)
-from avatarpose_core.init.triangulation import TriangulationConfig, triangulate_robust
+from avatarpose_core.init.triangulation import TriangulationConfig, project, triangulate_robust
 
 log = logging.getLogger(__name__)
 
@@ -66,25 +66,62 @@ class MultiPersonTracker:
         self.tracks: list[Track] = []
         self._next_id = 0
 
-    def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray]):
-        V, J = len(views), self.num_joints
-        uv = np.full((len(clusters), J, V, 2), np.nan)
-        w = np.zeros((len(clusters), J, V))
+    def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
+                     candidates: list[list[np.ndarray]] | None = None):
+        """Robust triangulation of every cluster: points (C, J, 3), support (C, J), inliers (C, J, V).
+
+        With `candidates` (per view, per joint, (n, 3) rows (u, v, score) of all detections of that joint,
+        grouped or not), a joint's missing or rejected views are filled with the candidate nearest to its
+        projection if within the inlier threshold, and the joint is triangulated again: this recovers
+        joints the 2D grouping gave to the wrong person or dropped.
+        """
+        V, J, C = len(views), self.num_joints, len(clusters)
+        uv = np.full((C, J, V, 2), np.nan)
+        w = np.zeros((C, J, V))
         for c, cluster in enumerate(clusters):
             for v, p in cluster.members.items():
                 uv[c, :, v] = views[v][p, :, :2]
                 w[c, :, v] = views[v][p, :, 2]
-        tri = triangulate_robust(self.geometry.P, self.geometry.focal, uv.reshape(-1, V, 2), w.reshape(-1, V),
-                                 self.config.triangulation)
-        return (tri.points.reshape(len(clusters), J, 3), tri.support.reshape(len(clusters), J),
-                tri.inliers.reshape(len(clusters), J, V))
+        geom, tcfg = self.geometry, self.config.triangulation
+        prior = np.full((C, J, 3), np.nan)
+        for c, cluster in enumerate(clusters):
+            if 0 <= cluster.track < len(self.tracks):
+                prior[c] = self.tracks[cluster.track].joints
+        prior = prior.reshape(-1, 3)
+        tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
+        if candidates is not None and C:
+            X = tri.points.reshape(C, J, 3)
+            inl = tri.inliers.reshape(C, J, V)
+            changed = False
+            for v in range(V):
+                proj, depth = project(geom.P[v:v + 1], X)                        # (C, J, 1, 2)
+                proj, depth = proj[:, :, 0], depth[:, :, 0]
+                for j in range(J):
+                    cand = candidates[v][j]
+                    want = ~inl[:, j, v] & np.isfinite(X[:, j]).all(-1) & (depth[:, j] > 0)
+                    if len(cand) == 0 or not want.any():
+                        continue
+                    d = np.linalg.norm(proj[want, j][:, None] - cand[None, :, :2], axis=-1)   # (c, n)
+                    k = np.argmin(d, axis=1)
+                    close = d[np.arange(len(k)), k] * depth[want, j] / geom.focal[v] < tcfg.inlier_threshold
+                    rows = np.nonzero(want)[0][close]
+                    if len(rows):
+                        uv[rows, j, v] = cand[k[close], :2]
+                        w[rows, j, v] = cand[k[close], 2]
+                        changed = True
+            if changed:
+                tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
+        return tri.points.reshape(C, J, 3), tri.support.reshape(C, J), tri.inliers.reshape(C, J, V)
 
-    def step(self, frame: int, views: list[np.ndarray]) -> list[PersonEstimate]:
+    def step(self, frame: int, views: list[np.ndarray],
+             candidates: list[list[np.ndarray]] | None = None) -> list[PersonEstimate]:
         """Process one frame.
 
         Args:
             frame: frame index (increasing); views: per camera of the geometry, (P_v, J, 3) rows
                 (u, v, score) of undistorted pixels, score 0 for missing joints.
+            candidates: optionally, per view and joint, every detected candidate (n, 3) (bottom-up
+                detectors give them), used to complete joints (see `_triangulate`).
         Returns:
             the people seen or held this frame, with persistent track ids.
         """
@@ -110,7 +147,7 @@ class MultiPersonTracker:
             X = np.zeros((0, self.num_joints, 3))
             support = np.zeros((0, self.num_joints))
         else:
-            X, support, _ = self._triangulate(everyone, views)
+            X, support, _ = self._triangulate(everyone, views, candidates)
         seen = np.isfinite(X).all(-1).sum(-1) >= cfg.min_joints
         n_tracks = len(clusters)
         # new clusters that land on a tracked person join it (its claims missed some views)
@@ -128,7 +165,7 @@ class MultiPersonTracker:
             if best >= 0:
                 if not set(everyone[best].members) & set(everyone[k].members):
                     everyone[best].members.update(everyone[k].members)
-                    Xm, sm, _ = self._triangulate([everyone[best]], views)
+                    Xm, sm, _ = self._triangulate([everyone[best]], views, candidates)
                     X[best], support[best] = Xm[0], sm[0]
                 elif not seen[best]:
                     everyone[best].members = dict(everyone[k].members)

@@ -15,7 +15,11 @@ import numpy as np
 
 
 def triangulate_dlt(P: np.ndarray, uv: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Weighted linear (DLT) triangulation.
+    """Weighted linear triangulation (DLT rows, solved in least squares with the point's w = 1).
+
+    Each view contributes the rows u P_3 - P_1 and v P_3 - P_2, normalised to unit length and scaled by
+    the view's weight; the 3x3 normal equations are solved in one batched call (much faster than an
+    SVD per point, and the same solution for points at finite distance).
 
     Args:
         P: (..., V, 3, 4) projection matrices (broadcast against the points).
@@ -28,10 +32,10 @@ def triangulate_dlt(P: np.ndarray, uv: np.ndarray, w: np.ndarray) -> np.ndarray:
                      uv[..., 1:2] * P[..., 2, :] - P[..., 1, :]], axis=-2)          # (..., V, 2, 4)
     rows = rows / np.maximum(np.linalg.norm(rows, axis=-1, keepdims=True), 1e-12)
     A = (rows * w[..., None, None]).reshape(*rows.shape[:-3], -1, 4)                   # (..., 2V, 4)
-    _, _, vh = np.linalg.svd(A)
-    Xh = vh[..., -1, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        X = Xh[..., :3] / Xh[..., 3:4]
+    A3, a4 = A[..., :3], A[..., 3]
+    M = np.einsum("...ri,...rj->...ij", A3, A3) + 1e-12 * np.eye(3)
+    b = -np.einsum("...ri,...r->...i", A3, a4)
+    X = np.linalg.solve(M, b[..., None])[..., 0]
     enough = (w > 0).sum(-1) >= 2
     return np.where(enough[..., None] & np.isfinite(X), X, np.nan)
 
@@ -50,6 +54,8 @@ class TriangulationConfig:
     """Robust triangulation settings."""
     inlier_threshold: float = 0.06   # metres at the point's depth
     min_weight: float = 0.05         # detections below this confidence are ignored
+    prior_radius: float = 0.25       # hypotheses near the point's prior (e.g. its last position) ...
+    prior_vote: float = 0.5          # ... get up to this much extra support, falling to 0 at the radius
 
 
 @dataclass
@@ -71,12 +77,18 @@ def metric_reprojection_error(P: np.ndarray, focal: np.ndarray, X: np.ndarray, u
 
 
 def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.ndarray,
-                       config: TriangulationConfig = TriangulationConfig()) -> Triangulation:
+                       config: TriangulationConfig = TriangulationConfig(),
+                       prior: np.ndarray | None = None) -> Triangulation:
     """RANSAC over view pairs, then weighted DLT on the inliers.
+
+    Two views always agree with their own triangulation, so when wrong detections leave two competing
+    pairs, a `prior` position (e.g. the tracked joint of the last frame) breaks the tie: a hypothesis at
+    distance d gets `prior_vote * max(0, 1 - d / prior_radius)` extra support.
 
     Args:
         P: (V, 3, 4) undistorted projection matrices; focal: (V,) mean focal lengths in pixels.
         uv: (N, V, 2) undistorted pixels (NaN where unseen); w: (N, V) confidences.
+        prior: (N, 3) expected positions, NaN where none.
     """
     N, V = w.shape
     w = np.where(np.isfinite(uv).all(-1) & (w >= config.min_weight), w, 0.0)
@@ -90,6 +102,10 @@ def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.n
     err, depth = metric_reprojection_error(P, focal, Xc, uv[:, None])    # (N, C, V)
     inl = valid[:, None] & (err < config.inlier_threshold) & (depth > 0)
     score = np.where(inl, w[:, None], 0.0).sum(-1)
+    if prior is not None:
+        d = np.linalg.norm(Xc - prior[:, None], axis=-1)
+        vote = config.prior_vote * np.clip(1.0 - d / config.prior_radius, 0.0, 1.0)
+        score = score + np.where(np.isfinite(vote) & (score > 0), vote, 0.0)
     score = np.where(np.isfinite(Xc).all(-1), score, -1.0)
     best = np.argmax(score, axis=1)
     rows = np.arange(N)
