@@ -32,6 +32,7 @@ setup(
         "mcap-ros2-support>=0.5",
         "pyyaml>=6",
         "tqdm>=4.60",
+        "numba>=0.61",
     ],
     extras_require={
         "dds": ["cyclonedds==11.0.1"],
