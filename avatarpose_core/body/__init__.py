@@ -6,4 +6,6 @@ from .errors import BodyModelError
 from .joint_sets import JOINT_SETS, JointSet, get_joint_set
 from .model import BodyModel, BodyOutput, load_body_model
 
-__all__ = ["BodyModel", "BodyModelError", "BodyOutput", "JOINT_SETS", "JointSet", "get_joint_set", "load_body_model"]
+__all__ = [
+    "BodyModel", "BodyModelError", "BodyOutput", "JOINT_SETS", "JointSet", "get_joint_set", "load_body_model",
+]

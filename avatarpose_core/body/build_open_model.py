@@ -148,7 +148,7 @@ def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, 
         import trimesh
         from anny.shape_distribution import SimpleShapeDistribution
     except ImportError as exc:
-        raise SystemExit(f"build_open_model needs anny==0.6.2 in a separate venv (see the module docstring): {exc}")
+        raise SystemExit(f"build_open_model needs anny==0.6.2 in a separate venv (see its docstring): {exc}")
 
     torch.manual_seed(seed)
     model = anny.Anny()
@@ -160,7 +160,7 @@ def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, 
     coco = anny.KeypointsRegressor.coco(model)
     coco_rows = coco.regression_weights.numpy()[[coco.labels.index(n) for n in LANDMARK_NAMES[:-1]]]
 
-    adults = torch.distributions.Uniform(torch.tensor(18.0, dtype=torch.float64), torch.tensor(70.0, dtype=torch.float64))
+    adults = torch.distributions.Uniform(*torch.tensor([18.0, 70.0], dtype=torch.float64))  # morphological age
     _, phenotypes = SimpleShapeDistribution(model, morphological_age_distribution=adults).sample(num_samples)
     raw_vertices, raw_heads = [], []
     with torch.no_grad():

@@ -94,7 +94,8 @@ class MeshQuery:
         keys, twins = edges[:, 0] * num_v + edges[:, 1], edges[:, 1] * num_v + edges[:, 0]
         order = torch.argsort(keys)
         pos = torch.searchsorted(keys[order], twins).clamp_max(len(keys) - 1)
-        twin_face = torch.where(keys[order][pos] == twins, order[pos] // 3, torch.arange(len(keys), device=dev) // 3)
+        own_face = torch.arange(len(keys), device=dev) // 3
+        twin_face = torch.where(keys[order][pos] == twins, order[pos] // 3, own_face)
         edge_n = face_n.repeat_interleave(3, 0) + face_n[twin_face]
         normals = torch.cat([vertex_n[faces], edge_n.reshape(-1, 3, 3), face_n.unsqueeze(1)], 1)
         counts = torch.bincount(faces.reshape(-1), minlength=num_v)
@@ -123,7 +124,7 @@ def signed_distances(points: Tensor, mesh: MeshQuery, k: int = 8, chunk: int = 2
         near = torch.cdist(p, mesh.vertices).topk(min(k, mesh.vertices.shape[0]), largest=False).indices
         cand = mesh.vertex_faces[near].reshape(p.shape[0], -1)  # (n, C)
         corners = tri[cand]  # (n, C, 3, 3)
-        q, region = _closest_points_on_triangles(p.unsqueeze(1), corners[:, :, 0], corners[:, :, 1], corners[:, :, 2])
+        q, region = _closest_points_on_triangles(p.unsqueeze(1), *corners.unbind(2))
         dist = (p.unsqueeze(1) - q).norm(dim=-1)
         best = dist.argmin(1, keepdim=True)
         face = cand.gather(1, best).squeeze(1)

@@ -41,7 +41,7 @@ def read_model_arrays(path: str | Path) -> dict[str, Any]:
             with np.load(path, allow_pickle=False) as npz:
                 raw = {k: npz[k] for k in npz.files}
         except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise BodyModelError(f"{path}: cannot read body model .npz (object arrays are refused): {exc}") from None
+            raise BodyModelError(f"{path}: cannot read body model .npz (object arrays refused): {exc}") from None
     elif suffix == ".pkl":
         raw = load_smpl_pickle(path)
     else:

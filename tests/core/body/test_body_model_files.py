@@ -31,7 +31,7 @@ def smpl_like_arrays():
         "posedirs": 1e-3 * rng.standard_normal((SMPL_V, 3, 207)),
         "J_regressor": J / J.sum(1, keepdims=True),
         "weights": a["weights"][:SMPL_V].astype(np.float64),
-        "kintree_table": np.stack([np.r_[4294967295, a["kintree_table"][0, 1:].astype(np.int64)], np.arange(24)]).astype(np.uint32),
+        "kintree_table": np.stack([np.r_[2**32 - 1, a["kintree_table"].astype(np.int64)[0, 1:]], np.arange(24)]).astype(np.uint32),
         "f": a["f"][keep].astype(np.uint32),
     }
 
@@ -81,7 +81,8 @@ def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_ar
     ref = from_pkl.smpl(betas=params[0], global_orient=params[1], body_pose=params[2], transl=params[3])
     assert torch.allclose(b.vertices, ref.vertices, atol=1e-5)  # pose correctives applied as smplx does
     open_model = load_body_model()
-    assert torch.allclose(from_pkl.rest_vertices(params[0]), open_model.rest_vertices(params[0])[:, :SMPL_V], atol=1e-6)
+    expected = open_model.rest_vertices(params[0])[:, :SMPL_V]
+    assert torch.allclose(from_pkl.rest_vertices(params[0]), expected, atol=1e-6)
 
 
 def test_real_smpl_keypoints_use_documented_vertex_ids(tmp_path, smpl_like_arrays):

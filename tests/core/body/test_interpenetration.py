@@ -29,7 +29,8 @@ def body():
 def _posed(body, transl, seed):
     g = torch.Generator().manual_seed(seed)
     batch = transl.shape[0]
-    return body(torch.zeros(batch, 10), torch.zeros(batch, 3), 0.4 * torch.randn(batch, 69, generator=g), transl).vertices
+    pose = 0.4 * torch.randn(batch, 69, generator=g)
+    return body(torch.zeros(batch, 10), torch.zeros(batch, 3), pose, transl).vertices
 
 
 def test_signed_distance_of_a_sphere_matches_the_analytic_one(sphere):
