@@ -1,7 +1,7 @@
 """Cross-view association and tracking of several people on synthetic cameras with known 3D joints."""
 import numpy as np
 
-from avatarpose_core.init.association import AssociationConfig, ViewGeometry, pair_costs
+from avatarpose_core.init.association import AssociationConfig, Cluster, ViewGeometry, pair_costs
 from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks, reconstruct
 from avatarpose_core.init.temporal import fill_gaps, smooth
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
@@ -105,3 +105,22 @@ def test_fill_gaps_and_smooth():
     noisy = np.where(np.arange(10) % 2, 1.0, -1.0)
     assert np.abs(smooth(noisy, 2.0)[3:7]).max() < 0.2
     assert np.isnan(smooth(x, 1.0)[1]) and np.isfinite(smooth(x, 1.0)[0])
+
+
+def test_ungrouped_candidates_complete_a_joint():
+    cams = ring(4)
+    geom = ViewGeometry.from_cameras(cams)
+    X = body25((0.1, 0.2), 0.3)
+    views = [observe(c, X)[None] for c in cams]
+    for v in (1, 2):                                   # the grouping lost the right wrist in two views
+        views[v][0, 4, 2] = 0.0
+    candidates = [[np.zeros((0, 3)) for _ in range(25)] for _ in cams]
+    for v in range(4):                                 # the detector found it, with a distractor
+        candidates[v][4] = np.stack([observe(cams[v], X)[4], [10.0, 10.0, 0.9]])
+    plain = MultiPersonTracker(geom, 25)._triangulate
+    cluster = [Cluster(members={0: 0, 1: 0, 2: 0, 3: 0})]
+    _, _, inl = plain(cluster, views)
+    assert inl[0, 4].tolist() == [True, False, False, True]
+    Xc, _, inl = plain(cluster, views, candidates)
+    assert inl[0, 4].all()
+    np.testing.assert_allclose(Xc[0, 4], X[4], atol=1e-6)

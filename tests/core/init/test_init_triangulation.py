@@ -71,3 +71,17 @@ def test_ray_distances():
     d2 = np.array([0, 1.0, 0])
     assert abs(ray_distances(o, d, o2, d2) - 0.3) < 1e-12
     assert np.isinf(ray_distances(o, d, o2, -d2))                  # closest point behind camera 2
+
+
+def test_prior_breaks_a_tie_between_two_consistent_pairs():
+    cams = ring(4)
+    geom = ViewGeometry.from_cameras(cams)
+    X_true = np.array([[0.2, 0.1, 1.2]])
+    X_wrong = np.array([[0.2, 0.1, 1.6]])          # what views 2 and 3 wrongly agree on
+    uv = np.stack([observe(c, X_true)[0] for c in cams[:2]] + [observe(c, X_wrong)[0] for c in cams[2:]])[None]
+    w = np.array([[0.8, 0.8, 0.85, 0.85]])           # the wrong pair is slightly more confident
+    wrong = triangulate_robust(geom.P, geom.focal, uv[..., :2], w)
+    np.testing.assert_allclose(wrong.points, X_wrong, atol=1e-6)
+    right = triangulate_robust(geom.P, geom.focal, uv[..., :2], w, prior=X_true + 0.05)
+    np.testing.assert_allclose(right.points, X_true, atol=1e-6)
+    assert right.inliers.tolist() == [[True, True, False, False]]
