@@ -164,8 +164,8 @@ class RefinerPipeline:
         for set_stamp, members in self._sync.add(topic, stamp, msg):
             self._on_set(set_stamp, members)
 
-    def _check_cameras(self) -> None:
-        timeout = int(self.config.camera_timeout * 1e9)
+    def _check_cameras(self, timeout_s: float | None = None) -> None:
+        timeout = int((self.config.camera_timeout if timeout_s is None else timeout_s) * 1e9)
         stopped = [c for c in self._active if self._latest - self._camera_last.get(c, self._first_stamp) > timeout]
         if not stopped or len(stopped) == len(self._active):
             return
@@ -201,7 +201,10 @@ class RefinerPipeline:
         self.worker.submit(window, block=self.block)
 
     def finish(self, timeout: float | None = None) -> None:
-        """End of stream: process the frames still buffered and wait until every output is out."""
+        """End of stream: cameras that fell silent before the others are dropped (their partners' frames
+        still go out), the frames still buffered are processed, and every output is out."""
+        if self._latest >= 0:
+            self._check_cameras(timeout_s=self.config.slop)
         window = self.windower.flush()
         if window is not None:
             self._submit(window)

@@ -41,7 +41,8 @@ def _initialiser_class():
 
 
 #: Init presets as InitConfig overrides (nested configs as dicts); the core defines none yet.
-INIT_PRESETS: dict[str, dict] = {"default": {}}
+#: "joints" skips the SMPL fit: tracked 3D joints only (zero SMPL parameters), for low latency.
+INIT_PRESETS: dict[str, dict] = {"default": {}, "joints": {"fit_smpl": False}}
 
 
 def _init_config(module, preset: str):
@@ -73,6 +74,7 @@ class InitStage:
         self._init_config = _init_config(self._module, config.preset)
         self._body_model = None
         self._initialiser = None
+        self._done: dict[int, PeopleFrame] = {}  # frame index -> result, for overlapping windows
 
     @property
     def body_model(self):
@@ -86,6 +88,8 @@ class InitStage:
         return self._body_model
 
     def run(self, frames: list[MultiViewFrame], people: list[PeopleFrame] | None) -> list[PeopleFrame]:
+        """The Initialiser tracks frame after frame, so only frames it has not seen go in (overlapping
+        windows reuse its earlier results for their context frames)."""
         if people is not None:  # an upstream tracker already initialised them
             return people
         if self._initialiser is None:
@@ -93,7 +97,14 @@ class InitStage:
             for frame in frames:
                 cameras.update(frame.cameras)
             self._initialiser = self._module.Initialiser(cameras, self._init_config, body_model=self._body())
-        return self._initialiser.process_window(frames)
+        new = [f for f in frames if f.index not in self._done]
+        for result in self._initialiser.process_window(new):
+            self._done[result.index] = result
+        out = [self._done[f.index] for f in frames]
+        oldest = frames[0].index
+        for index in [i for i in self._done if i < oldest]:
+            del self._done[index]
+        return out
 
 
 class FullStage:

@@ -1,0 +1,96 @@
+"""Replaying the sample bag end to end: the output bag reads back with rosbags and with Foxglove's
+mcap_ros2, every ground-truth person is found in every frame, and the transport loses nothing (the same
+MPJPE as the core Initialiser run directly on the same capture)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avatarpose_core.rosmsg import BagReader, cameras_from_ros, image_to_rgb, image_to_mask, keypoints_from_msg, people_from_msg
+from avatarpose_ros.evaluation import score_against_ground_truth
+
+OUTPUTS = {"/avatarpose/people", "/avatarpose/markers", "/diagnostics", "/tf", "/avatarpose/overlay"}
+
+
+def _bag_frames(bag_path):
+    """MultiViewFrames and ground truth of a bag, read with rosmsg alone (no avatarpose_ros code)."""
+    from avatarpose_core.capture import MultiViewFrame, ViewFrame
+    by_stamp, infos, tfs, truth = {}, {}, [], {}
+    with BagReader(bag_path) as bag:
+        for topic, _, stamp, msg in bag.messages():
+            if topic == "/tf_static":
+                tfs.append(msg)
+            elif topic == "/groundtruth/people":
+                truth[stamp] = people_from_msg(msg)
+            else:
+                cam, kind = topic.strip("/").split("/", 1)
+                if kind == "camera_info":
+                    infos.setdefault(cam, msg)
+                by_stamp.setdefault(stamp, {}).setdefault(cam, {})[kind] = msg
+    cameras = cameras_from_ros(infos, tfs)
+    frames = []
+    for index, stamp in enumerate(sorted(by_stamp)):
+        views = {cam: ViewFrame(cameras[cam], image_to_rgb(m["image_raw"]), image_to_mask(m["mask"]),
+                                keypoints_from_msg(m["keypoints"])) for cam, m in sorted(by_stamp[stamp].items())}
+        frames.append(MultiViewFrame(index, stamp, views))
+    return cameras, frames, truth
+
+
+def test_replay_output_reads_back_with_rosbags(replay, sample_bag):
+    assert replay.error is None and not replay.interrupted
+    with BagReader(replay.output) as out, BagReader(sample_bag) as src:
+        assert out.damage is None
+        assert OUTPUTS <= set(out.topics)
+        assert out.topics["/avatarpose/people"].count == src.topics["/cam0/keypoints"].count == 16
+        assert out.topics["/avatarpose/people"].qos[0].reliability.name == "RELIABLE"
+        in_stamps = [s for _, _, s, _ in src.messages(["/cam0/keypoints"])]
+        people = [people_from_msg(m) for _, _, _, m in out.messages(["/avatarpose/people"])]
+        assert [p.stamp_ns for p in people] == in_stamps  # stamped with the input stamps
+        assert all(len(p.people) == 2 for p in people)
+        assert {p.track_id for f in people for p in f.people} == {0, 1}  # ids kept through the sequence
+        tf = [m for _, _, _, m in out.messages(["/tf"])]
+        assert all(sorted(t.child_frame_id for t in m.transforms) == ["body_0", "body_1"] for m in tf)
+        overlay = next(m for _, _, _, m in out.messages(["/avatarpose/overlay"]))
+        assert (overlay.width, overlay.height, overlay.encoding) == (256, 192, "rgb8")
+    assert replay.picture is not None and replay.picture.stat().st_size > 1000
+
+
+def test_replay_output_reads_back_with_foxglove_mcap_ros2(replay):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    seen = {}
+    with open(next(replay.output.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, _, msg in reader.iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            seen.setdefault(channel.topic, []).append(msg)
+    assert len(seen["/avatarpose/people"]) == 16
+    person = seen["/avatarpose/people"][0].people[0]
+    assert len(person.betas) == 10 and len(person.body_pose) == 69 and person.joint_set == "body25"
+    markers = seen["/avatarpose/markers"][0].markers
+    assert markers[0].action == 3 and {m.ns for m in markers[1:]} == {"person_0", "person_1"}
+    status = seen["/diagnostics"][0].status[0]
+    assert {kv.key for kv in status.values} >= {"stage_init_ms", "latency_ms", "dropped_windows"}
+
+
+def test_every_ground_truth_person_is_found_in_every_frame(replay):
+    score = replay.scores["init"]
+    assert score is not None and score.frames == 16 and score.gt_people == 32
+    assert score.found == 32 and score.frames_all_found == 16
+    assert score.mpjpe_m < 0.08
+
+
+def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag):
+    from avatarpose_core.body import load_body_model
+    from avatarpose_core.init.initialiser import InitConfig, Initialiser
+
+    cameras, frames, truth = _bag_frames(sample_bag)
+    body = load_body_model()
+    direct = Initialiser(cameras, InitConfig(), body_model=body).process_window(frames)
+    ours = {f.stamp_ns: f for f in replay.results}
+    for frame in direct:  # the same joints per person (float64 Points in the message)
+        mine = ours[frame.stamp_ns]
+        assert [p.track_id for p in mine.people] == [p.track_id for p in frame.people]
+        np.testing.assert_allclose(mine.joints_array(), frame.joints_array(), atol=1e-9)
+    want = score_against_ground_truth(direct, truth, 1_000_000, body)
+    assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-5)  # SMPL params travel as float32
