@@ -4,33 +4,33 @@ import torch
 
 from avatarpose_core.cameras import Camera
 
-#: A standing BODY_25 person facing +y, metres, feet at z = 0 (x right of the person is -x... see names).
+#: A standing BODY_25 person facing +y (so its right is +x), metres, feet at z = 0.
 _BODY25 = np.array([
     [0.00, 0.08, 1.62],   # 0 nose
     [0.00, 0.00, 1.45],   # 1 neck
-    [-0.18, 0.00, 1.43],  # 2 R shoulder
-    [-0.22, 0.02, 1.15],  # 3 R elbow
-    [-0.24, 0.08, 0.90],  # 4 R wrist
-    [0.18, 0.00, 1.43],   # 5 L shoulder
-    [0.22, 0.02, 1.15],   # 6 L elbow
-    [0.24, 0.08, 0.90],   # 7 L wrist
+    [0.18, 0.00, 1.43],  # 2 R shoulder
+    [0.22, 0.02, 1.15],  # 3 R elbow
+    [0.24, 0.08, 0.90],  # 4 R wrist
+    [-0.18, 0.00, 1.43],   # 5 L shoulder
+    [-0.22, 0.02, 1.15],   # 6 L elbow
+    [-0.24, 0.08, 0.90],   # 7 L wrist
     [0.00, 0.00, 0.95],   # 8 mid hip
-    [-0.10, 0.00, 0.93],  # 9 R hip
-    [-0.11, 0.02, 0.50],  # 10 R knee
-    [-0.12, 0.00, 0.08],  # 11 R ankle
-    [0.10, 0.00, 0.93],   # 12 L hip
-    [0.11, 0.02, 0.50],   # 13 L knee
-    [0.12, 0.00, 0.08],   # 14 L ankle
-    [-0.03, 0.07, 1.66],  # 15 R eye
-    [0.03, 0.07, 1.66],   # 16 L eye
-    [-0.08, 0.00, 1.63],  # 17 R ear
-    [0.08, 0.00, 1.63],   # 18 L ear
-    [0.13, 0.14, 0.02],   # 19 L big toe
-    [0.16, 0.12, 0.02],   # 20 L small toe
-    [0.12, -0.05, 0.03],  # 21 L heel
-    [-0.13, 0.14, 0.02],  # 22 R big toe
-    [-0.16, 0.12, 0.02],  # 23 R small toe
-    [-0.12, -0.05, 0.03], # 24 R heel
+    [0.10, 0.00, 0.93],  # 9 R hip
+    [0.11, 0.02, 0.50],  # 10 R knee
+    [0.12, 0.00, 0.08],  # 11 R ankle
+    [-0.10, 0.00, 0.93],   # 12 L hip
+    [-0.11, 0.02, 0.50],   # 13 L knee
+    [-0.12, 0.00, 0.08],   # 14 L ankle
+    [0.03, 0.07, 1.66],  # 15 R eye
+    [-0.03, 0.07, 1.66],   # 16 L eye
+    [0.08, 0.00, 1.63],  # 17 R ear
+    [-0.08, 0.00, 1.63],   # 18 L ear
+    [-0.13, 0.14, 0.02],   # 19 L big toe
+    [-0.16, 0.12, 0.02],   # 20 L small toe
+    [-0.12, -0.05, 0.03],  # 21 L heel
+    [0.13, 0.14, 0.02],  # 22 R big toe
+    [0.16, 0.12, 0.02],  # 23 R small toe
+    [0.12, -0.05, 0.03], # 24 R heel
 ])
 
 

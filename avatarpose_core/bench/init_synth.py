@@ -1,0 +1,83 @@
+"""Initialisation on synthetic close-interaction captures: triangulated joints, the SMPL fit, the 2D fit.
+
+For each scene (`avatarpose_core.synth.scene.make_scene`), the initialiser runs on the simulated detector's
+keypoints three ways: tracking + triangulation only, + SMPL fitted to the 3D joints, + the paper's "SMPL
+fitted to 2D" baseline. Each is scored against the scene's ground-truth keypoints in the detector's joint
+set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP, AP@50, recall, PCK@50 mm.
+
+    python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,dance_hold,...]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+
+import numpy as np
+import torch
+
+from avatarpose_core.body import get_joint_set, load_body_model
+from avatarpose_core.init.initialiser import InitConfig, Initialiser
+from avatarpose_core.metrics import evaluate_frames
+
+log = logging.getLogger(__name__)
+
+VARIANTS = {"triangulated": dict(fit_smpl=False), "smpl_fit_3d": dict(fit_smpl=True),
+            "smpl_fit_2d": dict(fit_smpl=True, refine_2d=True)}
+
+
+def score(people_frames, capture) -> dict:
+    """Metrics (mm) of one variant's PeopleFrames against the capture's GT keypoints."""
+    preds = [pf.joints_array() * 1000.0 if len(pf) else np.zeros((0, len(capture.gt_keypoints[0][0]), 3))
+             for pf in people_frames]
+    scores = [np.array([p.confidence for p in pf.people]) for pf in people_frames]
+    gts = [g * 1000.0 for g in capture.gt_keypoints]
+    js = get_joint_set(capture.skeleton)
+    m = evaluate_frames(preds, gts, js.bones, scores=scores, joint_names=js.names)
+    return {"mpjpe": round(m.mpjpe, 1), "pcp": round(100 * m.pcp, 2), "ap@50": round(m.ap[50.0], 4),
+            "recall": round(m.recall, 4), "pck@50": round(m.pck, 4)}
+
+
+def run_scene(config, body_model) -> dict:
+    from avatarpose_core.synth.scene import make_scene
+    t0 = time.perf_counter()
+    capture = make_scene(config, body_model=body_model)
+    result = {"motion": capture.motion_name, "people": config.people, "cameras": config.cameras,
+              "frames": config.frames, "render_s": round(time.perf_counter() - t0, 1)}
+    for name, options in VARIANTS.items():
+        init = Initialiser(capture.cameras, InitConfig(**options), body_model=body_model)
+        t0 = time.perf_counter()
+        out = init.process_window(capture.frames)
+        result[name] = {**score(out, capture), "seconds": round(time.perf_counter() - t0, 2)}
+        log.info("%-18s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  recall %.3f  (%.1f s)", capture.motion_name,
+                 name, result[name]["mpjpe"], result[name]["pcp"], result[name]["ap@50"], result[name]["recall"],
+                 result[name]["seconds"])
+    return result
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenes", default="hug,arm_over_shoulder,dance_hold")
+    parser.add_argument("--people", type=int, default=2)
+    parser.add_argument("--frames", type=int, default=16)
+    parser.add_argument("--cameras", type=int, default=4)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these sizes)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(args.threads)
+    from avatarpose_core.synth.scene import SceneConfig
+    body_model = load_body_model()
+    results = [run_scene(SceneConfig(people=args.people, cameras=args.cameras, frames=args.frames,
+                                      motion=(motion,), seed=args.seed), body_model)
+               for motion in args.scenes.split(",")]
+    summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
+                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50")} for name in VARIANTS}
+    out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
+    print(json.dumps(out))
+    return out
+
+
+if __name__ == "__main__":
+    main()
