@@ -4,7 +4,8 @@ Runs on the 4D Association release of Shelf (frames 300..600, 5 views, `../share
 per-view PAF assembly, cross-view association, robust triangulation, tracking and temporal clean-up, then
 the Shelf PCP3D protocol (`avatarpose_core.metrics.shelf_pcp`). The peer's 4D Association output is scored
 with the same code in the same run. Speed is frames per second of assembly + association + triangulation +
-tracking + clean-up (file parsing excluded), with the peer's 61 frames/s (301 frames in 4.9 s) as baseline.
+tracking + clean-up (file parsing excluded), wall clock and CPU time (this process), with the peer's
+61 frames/s (301 frames in 4.9 s, measured once by whoever ran it, not re-run here) as the reference.
 
     python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz]
 
@@ -47,9 +48,9 @@ def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
                  tracker_config: TrackerConfig = TrackerConfig(),
                  temporal: TemporalConfig = TemporalConfig(),
                  assembly: AssemblyConfig = AssemblyConfig(),
-                 use_candidates: bool = True) -> tuple[TrackedSequence, float]:
-    """Assemble, associate, triangulate, track and clean; returns the tracks and the seconds it took."""
-    start = time.perf_counter()
+                 use_candidates: bool = True) -> tuple[TrackedSequence, float, float]:
+    """Assemble, associate, triangulate, track and clean; returns the tracks, wall and CPU seconds."""
+    start, cpu_start = time.perf_counter(), time.process_time()
     tracker = MultiPersonTracker(geometry, 25, tracker_config)
     estimates = []
     for f in range(len(detections[0])):
@@ -57,7 +58,7 @@ def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
         candidates = [view[f].candidates for view in detections] if use_candidates else None
         estimates.append(tracker.step(f, views, candidates))
     seq = clean_tracks(collect_tracks(estimates, 25), temporal)
-    return seq, time.perf_counter() - start
+    return seq, time.perf_counter() - start, time.process_time() - cpu_start
 
 
 def shelf_predictions(seq: TrackedSequence, head_rule: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -97,7 +98,7 @@ def main(argv: list[str] | None = None) -> dict:
                                   cameras[n].width, cameras[n].height) for n in names]
     parse_s = time.perf_counter() - t0
     geometry = ViewGeometry.from_cameras([cameras[n] for n in names])
-    seq, run_s = run_pipeline(detections, geometry)
+    seq, run_s, cpu_s = run_pipeline(detections, geometry)
     num_frames = len(detections[0])
     joints, frame, track = shelf_predictions(seq, args.head_rule)
 
@@ -106,19 +107,20 @@ def main(argv: list[str] | None = None) -> dict:
     ours = shelf_pcp(group_by_frame(joints, frame, frames), gt)
     peer = np.load(args.data / "pred_4DA_shelf14_mm.npz")
     theirs = shelf_pcp(group_by_frame(peer["joints"], peer["frame"], frames), gt)
-    fps = num_frames / run_s
+    fps, cpu_fps = num_frames / run_s, num_frames / cpu_s
     log.info("Shelf, %d frames, %d views, head rule %r", num_frames, len(names), args.head_rule)
     for label, r in (("ours", ours), ("4DA peer", theirs)):
         log.info("%-9s PCP actors 1-3 %s  average %.2f  recall %.3f  MPJPE %.1f mm", label,
                  " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
-    log.info("speed: %.1f frames/s (%.2f x the peer's %.0f); parsing %.2f s", fps, fps / PEER_FPS, PEER_FPS,
-             parse_s)
+    log.info("speed: %.1f frames/s wall (%.2f x the peer's %.0f), %.1f frames/s of CPU time; parsing %.2f s",
+             fps, fps / PEER_FPS, PEER_FPS, cpu_fps, parse_s)
     if args.out is not None:
         write_npz(args.out, joints=joints, frame=frame, track=track)
         log.info("wrote %s (%d predictions, %d tracks)", args.out, len(joints), len(np.unique(track)))
     result = {"benchmark": "shelf", "frames": num_frames, "head_rule": args.head_rule,
               "ours": ours.as_dict(), "peer_4da": theirs.as_dict(), "fps": round(fps, 1),
-              "fps_ratio_to_peer": round(fps / PEER_FPS, 2), "parse_s": round(parse_s, 2),
+              "fps_ratio_to_peer": round(fps / PEER_FPS, 2),
+              "cpu_fps": round(cpu_fps, 1), "parse_s": round(parse_s, 2),
               "tracks": int(len(seq.track_ids))}
     print(json.dumps(result))
     return result

@@ -94,21 +94,23 @@ class MultiPersonTracker:
             inl = tri.inliers.reshape(C, J, V)
             changed = False
             for v in range(V):
+                cand = [c for c in candidates[v][:J]]
+                if not any(len(c) for c in cand):
+                    continue
+                rows_all = np.concatenate(cand)                                   # (N, 3)
+                label = np.repeat(np.arange(len(cand)), [len(c) for c in cand])    # joint of each candidate
                 proj, depth = project(geom.P[v:v + 1], X)                        # (C, J, 1, 2)
                 proj, depth = proj[:, :, 0], depth[:, :, 0]
-                for j in range(J):
-                    cand = candidates[v][j]
-                    want = ~inl[:, j, v] & np.isfinite(X[:, j]).all(-1) & (depth[:, j] > 0)
-                    if len(cand) == 0 or not want.any():
-                        continue
-                    d = np.linalg.norm(proj[want, j][:, None] - cand[None, :, :2], axis=-1)   # (c, n)
-                    k = np.argmin(d, axis=1)
-                    close = d[np.arange(len(k)), k] * depth[want, j] / geom.focal[v] < tcfg.inlier_threshold
-                    rows = np.nonzero(want)[0][close]
-                    if len(rows):
-                        uv[rows, j, v] = cand[k[close], :2]
-                        w[rows, j, v] = cand[k[close], 2]
-                        changed = True
+                d = np.linalg.norm(proj[:, :, None] - rows_all[None, None, :, :2], axis=-1)   # (C, J, N)
+                d = np.where(label[None, None] == np.arange(J)[None, :, None], d, np.inf)
+                k = np.argmin(d, axis=-1)                                        # (C, J)
+                dist = np.take_along_axis(d, k[..., None], -1)[..., 0] * np.abs(depth) / geom.focal[v]
+                fill = (~inl[:, :, v] & np.isfinite(X).all(-1) & (depth > 0)
+                        & (dist < tcfg.inlier_threshold))
+                if fill.any():
+                    uv[:, :, v][fill] = rows_all[k[fill], :2]
+                    w[:, :, v][fill] = rows_all[k[fill], 2]
+                    changed = True
             if changed:
                 tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
         return tri.points.reshape(C, J, 3), tri.support.reshape(C, J), tri.inliers.reshape(C, J, V)
