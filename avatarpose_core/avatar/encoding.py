@@ -70,6 +70,11 @@ class HashGridConfig:
         """Instant-NGP's sizes: 16 levels x 2 features, 2^19 rows, resolutions 16 .. 16 * 1.5^15."""
         return cls(**overrides)
 
+    @classmethod
+    def cpu(cls, **overrides) -> HashGridConfig:
+        """Sized for training on 2 CPU cores (see docs in the module docstring): 12 levels x 2, 2^16 rows."""
+        return cls(**{"levels": 12, "log2_hashmap_size": 16, **overrides})
+
     @property
     def output_dim(self) -> int:
         return self.levels * self.features_per_level
