@@ -127,9 +127,11 @@ class FrameAssembler:
         self.calibration = calibration
         self.people_in_topic = people_in_topic
         self.problems: Counter[str] = Counter()  # "topic: what" -> occurrences
+        self.problem_text: dict[str, str] = {}    # "topic: what" -> the message of its first occurrence
 
     def _problem(self, key: str, text: str) -> None:
         if key not in self.problems:
+            self.problem_text[key] = text
             log.warning("%s (shown once; later occurrences are counted in /diagnostics)", text)
         self.problems[key] += 1
 

@@ -117,10 +117,13 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         run.cameras = usable_cameras(topics, config, run.warnings)
         config = config.replace(cameras=run.cameras)
         run.config = config
-        with BagWriter(bag_out, typestore=store) as writer:
-            pipeline = RefinerPipeline(config, lambda topic, _type, stamp, msg: writer.write(topic, stamp, msg), has_topic=lambda t: t in topics, threaded=False,
-                                       block=True, keep_results=True, typestore=store)
-            run.pipeline = pipeline
+        writer = BagWriter(bag_out, typestore=store)
+        # Built first, so a stage that is not available fails before any output exists.
+        pipeline = RefinerPipeline(config, lambda topic, _type, stamp, msg: writer.write(topic, stamp, msg),
+                                   has_topic=lambda t: t in topics, threaded=False, block=True, keep_results=True,
+                                   typestore=store)
+        run.pipeline = pipeline
+        with writer:
             from ..outputs import output_topics
             for out in output_topics(config).values():
                 writer.add_topic(out.topic, out.msgtype, qos=out.qos)
@@ -156,7 +159,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         run.scores[config.stage] = score_against_ground_truth(run.results, truth, int(config.slop * 1e9), body_model)
         run.picture = write_picture(picture, pipeline)
         for key, count in pipeline.assembler.problems.items():
-            run.warnings.append(f"{key} ({count} frames)")
+            run.warnings.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")
         for camera, last in pipeline.stats.stopped_cameras.items():
             run.warnings.append(f"camera {camera} stopped (last stamp {last} ns); continued on "
                                 f"{', '.join(pipeline.active_cameras)}")
