@@ -8,6 +8,7 @@ from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
 from avatarpose_core.init.sequence import TemporalConfig
+from avatarpose_core.init.smpl_fit import SMPLFitConfig
 from avatarpose_core.init.tracking import TrackerConfig
 
 from .rig import body25, observe, ring, smpl_people
@@ -98,3 +99,21 @@ def test_inconsistent_input_raises_naming_the_camera():
             [MultiViewFrame(0, 0, {"cam0": ViewFrame(camera=cams[0], keypoints=[weird])})])
     with pytest.raises(InitError, match="no cameras"):
         Initialiser({}, InitConfig(fit_smpl=False))
+
+
+def test_coco17_stream_is_tracked_and_fitted(model):
+    cams = ring(4)
+    to_coco = [0, 16, 15, 18, 17, 5, 2, 6, 3, 7, 4, 12, 9, 13, 10, 14, 11]       # BODY_25 -> COCO-17
+    frames = []
+    for f in range(3):
+        views = {c.name: ViewFrame(camera=c, keypoints=[
+            PersonKeypoints2D.from_array(observe(c, X[to_coco]).astype(np.float32), "coco17") for X in walkers(f)])
+            for c in cams}
+        frames.append(MultiViewFrame(f, f, views))
+    config = InitConfig(smpl_fit=SMPLFitConfig(shape_iterations=10, global_iterations=5, pose_iterations=10))
+    out = Initialiser({c.name: c for c in cams}, config, body_model=model).process_window(frames)
+    assert [len(p) for p in out] == [2, 2, 2]
+    person = out[0].people[0]
+    assert person.joint_set == "coco17" and person.joints.shape == (17, 3)
+    err = min(np.linalg.norm(person.joints - X[to_coco], axis=1).mean() for X in walkers(0))
+    assert err < 0.1                                    # SMPL keypoints near a hand-made skeleton
