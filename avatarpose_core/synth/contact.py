@@ -197,6 +197,26 @@ def separation_shifts(vertices: np.ndarray, faces: np.ndarray, tolerance: float,
     return smooth_dilate(shifts, radius=3)
 
 
+def separate_people(vertices: np.ndarray, faces: np.ndarray, tolerance: float, rounds: int = 4
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Push people apart until every frame is under `tolerance`; vertices (P, T, V, 3).
+
+    Returns the horizontal shifts (P, T, 3) to add to each person's translation and the per-frame max
+    depth (T,) before and after. Smoothing can leave a frame just over, so it measures and repeats.
+    """
+    P, T = vertices.shape[:2]
+    total = np.zeros((P, T, 3))
+    before = penetration_per_frame(vertices, faces) if P > 1 else np.zeros(T)
+    after = before
+    for _ in range(rounds):
+        if after.max(initial=0.0) <= tolerance:
+            break
+        shifts = separation_shifts(vertices + total[:, :, None], faces, tolerance, after)
+        total += shifts
+        after = penetration_per_frame(vertices + total[:, :, None], faces)
+    return total, before, after
+
+
 def smooth_dilate(shifts: np.ndarray, radius: int) -> np.ndarray:
     """Per person, scale each frame's shift so its length is the tent-dilated length over frames."""
     length = np.linalg.norm(shifts, axis=-1)  # (P, T)

@@ -9,6 +9,8 @@ transl (T,3))` in the contract's world frame (Z up, floor z = 0), at `fps`, with
 """
 
 from .motion_types import Motion, MotionError, PersonMotion
+from .procedural import PROCEDURAL_MOTIONS, procedural_motion
 from .retarget import closest_contact_time, load_bvh_motion
 
-__all__ = ["Motion", "MotionError", "PersonMotion", "closest_contact_time", "load_bvh_motion"]
+__all__ = ["Motion", "MotionError", "PersonMotion", "PROCEDURAL_MOTIONS", "closest_contact_time",
+           "load_bvh_motion", "procedural_motion"]

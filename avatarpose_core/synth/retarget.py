@@ -20,7 +20,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from .bvh import BVHMotion, forward_kinematics, read_bvh, rest_positions
-from .contact import penetration_per_frame, separation_shifts
+from .contact import separate_people
 from .motion_refine import ContactPairs, RefineConfig, posed_joints, refine_poses
 from .motion_types import Motion, MotionError, PersonMotion, lerp
 from .pose_transfer import (BVH_TO_WORLD, CMU_HIPS, CMU_TARGET_BONES, TARGET_JOINTS, local_rotations,
@@ -294,15 +294,9 @@ def _finish(motion: Motion, model, targets: np.ndarray, raw: np.ndarray, config:
     transl[..., :2] -= centre
     verts[..., :2] -= centre
     faces = model.faces.cpu().numpy()
-    depth_before = penetration_per_frame(verts, faces) if len(motion.people) > 1 else np.zeros(motion.num_frames)
-    depth_after = depth_before
-    for _ in range(4):  # smoothing can leave a frame just over: measure again and repeat
-        if depth_after.max() <= config.penetration_tolerance_m:
-            break
-        shifts = separation_shifts(verts, faces, config.penetration_tolerance_m, depth_after)
-        transl = transl + shifts
-        verts = verts + shifts[:, :, None]
-        depth_after = penetration_per_frame(verts, faces)
+    shifts, depth_before, depth_after = separate_people(verts, faces, config.penetration_tolerance_m)
+    transl = transl + shifts
+    verts = verts + shifts[:, :, None]
     motion = Motion([p.with_poses(p.poses, transl[i]) for i, p in enumerate(motion.people)],
                     motion.fps, motion.name, motion.source)
     floor = verts[..., 2].min(axis=2)  # (P, T) lowest vertex per frame

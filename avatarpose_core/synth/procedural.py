@@ -1,0 +1,409 @@
+"""Procedural close-contact motions (hug, arm over shoulder, dance hold) for 2 people, plus up to two
+bystanders standing or walking near by.
+
+Each person's pose is explicit SMPL joint rotations (arms hanging, knees soft, ...); where two people
+touch, the touching arms are placed by a small inverse-kinematics fit (torch Adam over collar, shoulder
+and elbow rotations) onto targets on the partner's body, derived from the partner's own torso size
+(measured on their shaped rest mesh). Bodies are spaced so their torsos touch (hug) or nearly (dance
+hold); the motion is a gentle sway (the pair turning together, spines and heads swaying). Every frame
+is then measured for interpenetration and pushed apart where needed (`contact`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from .contact import pair_penetration, separate_people
+from .motion_refine import posed_joints
+from .motion_types import Motion, MotionError, PersonMotion
+from .pose_transfer import BVH_TO_WORLD
+from .retarget import RetargetConfig, _model, motion_vertices, sample_betas
+
+log = logging.getLogger(__name__)
+
+PROCEDURAL_MOTIONS = ("hug", "arm_over_shoulder", "dance_hold")
+ARM_JOINTS = (13, 14, 16, 17, 18, 19)
+TORSO_JOINTS = (3, 6, 9)
+
+
+@dataclass(frozen=True)
+class ProceduralConfig:
+    """Knobs of the procedural motions."""
+
+    sway_deg: float = 6.0  # the pair turning together, peak
+    spine_sway_deg: float = 2.0
+    ik_iterations: int = 100
+    penetration_tolerance_m: float = 0.015
+    bystander_radius_m: tuple[float, float] = (1.6, 2.4)
+    walk_speed_mps: float = 0.9
+
+
+def _rv(axis: str, degrees: float) -> np.ndarray:
+    return Rotation.from_euler(axis, degrees, degrees=True).as_rotvec()
+
+
+def standing_pose(rng: np.random.Generator) -> np.ndarray:
+    """A relaxed standing pose (24, 3): arms down, elbows and knees a little bent (canonical frame)."""
+    pose = np.zeros((24, 3))
+    pose[16] = _rv("z", -72 + rng.normal(0, 3))  # left arm down (it points +x at rest)
+    pose[17] = _rv("z", 72 + rng.normal(0, 3))
+    pose[18], pose[19] = _rv("y", -12), _rv("y", 12)  # forearms slightly forward
+    pose[1], pose[2] = _rv("x", -4), _rv("x", -4)
+    pose[4], pose[5] = _rv("x", 6), _rv("x", 6)
+    return pose
+
+
+def walking_pose(phase: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Walking poses (T, 24, 3) at gait phase (T,) radians: hips swing, knees bend, arms swing opposite."""
+    base = standing_pose(rng)
+    poses = np.repeat(base[None], len(phase), axis=0)
+    s = np.sin(phase)
+    for t in range(len(phase)):
+        poses[t, 1], poses[t, 2] = _rv("x", -22 * s[t]), _rv("x", 22 * s[t])
+        poses[t, 4], poses[t, 5] = _rv("x", 25 * max(s[t], 0) + 5), _rv("x", 25 * max(-s[t], 0) + 5)
+        poses[t, 16] = (Rotation.from_rotvec(base[16]) * Rotation.from_euler("y", 15 * s[t], degrees=True)).as_rotvec()
+        poses[t, 17] = (Rotation.from_rotvec(base[17]) * Rotation.from_euler("y", 15 * s[t], degrees=True)).as_rotvec()
+    return poses
+
+
+def global_orient(heading: float) -> np.ndarray:
+    """Axis-angle canonical -> world for a person facing world direction (cos h, sin h, 0)."""
+    # canonical faces +Z; BVH_TO_WORLD turns it to -Y; then a turn about world Z
+    return (Rotation.from_euler("z", heading + np.pi / 2) * Rotation.from_matrix(BVH_TO_WORLD)).as_rotvec()
+
+
+@dataclass(frozen=True)
+class Torso:
+    """Half-sizes of a person's torso at two heights (canonical rest, metres from the pelvis joint
+    along the facing axis): front/back depth and half-width at chest (spine3) and waist (spine1)."""
+
+    chest_front: float
+    chest_back: float
+    chest_half_width: float
+    waist_front: float
+    waist_back: float
+    waist_half_width: float
+
+
+def measure_torso(rest_vertices: np.ndarray, rest_joints: np.ndarray, lbs_weights: np.ndarray) -> Torso:
+    """Torso sizes from a shaped rest mesh (V, 3), its joints (24, 3) and skinning weights (V, 24)."""
+    torso = np.isin(lbs_weights.argmax(1), TORSO_JOINTS + (0,))
+    sizes = []
+    for joint in (9, 3):
+        band = torso & (np.abs(rest_vertices[:, 1] - rest_joints[joint, 1]) < 0.04)
+        v = rest_vertices[band] - rest_joints[0]
+        sizes += [v[:, 2].max(), -v[:, 2].min(), np.abs(v[:, 0]).max()]
+    return Torso(*map(float, sizes))
+
+
+class _Scene:
+    """People being posed: betas, rest joints, torso sizes, headings, pelvis positions, key poses."""
+
+    def __init__(self, model, betas: np.ndarray):
+        self.model = model
+        b = torch.as_tensor(betas, dtype=torch.float32)
+        with torch.no_grad():
+            self.rest_vertices = model.rest_vertices(b).double().numpy()
+            self.rest_joints = model.rest_joints(b).double().numpy()
+        weights = model.lbs_weights.cpu().numpy()
+        self.torso = [measure_torso(v, j, weights) for v, j in zip(self.rest_vertices, self.rest_joints)]
+        self.betas = betas
+        self.parents = model.parents.cpu()
+
+    def transl(self, person: int, pelvis_xy: np.ndarray) -> np.ndarray:
+        """Translation putting the pelvis at world (x, y) and at its rest height (lifted later)."""
+        j0 = self.rest_joints[person, 0]  # the body model adds it unrotated: pelvis = j0 + transl
+        return np.array([pelvis_xy[0], pelvis_xy[1], j0[1]]) - j0
+
+    def joints(self, poses: np.ndarray, transl: np.ndarray) -> np.ndarray:
+        """World joints (P, 24, 3) for key poses (P, 24, 3) and translations (P, 3)."""
+        with torch.no_grad():
+            j = posed_joints(torch.as_tensor(self.rest_joints[:len(poses)], dtype=torch.float32), self.parents,
+                             torch.as_tensor(poses[:, None], dtype=torch.float32),
+                             torch.as_tensor(transl[:, None], dtype=torch.float32))
+        return j[:, 0].double().numpy()
+
+
+def closest_approach(scene: _Scene, key: np.ndarray, pelvis: np.ndarray, direction: np.ndarray,
+                     touch_m: float = 0.004, steps: int = 9) -> float:
+    """Distance (m) between the two pelvises, B moved along `direction` (unit xy, towards A), at
+    which their meshes in the key poses just touch (interpenetration about `touch_m`), by bisection."""
+    transl = np.stack([scene.transl(i, pelvis[i]) for i in range(2)])
+    f = lambda x: torch.as_tensor(x, dtype=torch.float32)  # noqa: E731
+    with torch.no_grad():
+        out = scene.model(f(scene.betas[:2]), f(key[:, 0]), f(key[:, 1:].reshape(2, 69)), f(transl))
+    verts = out.vertices.double().numpy()
+    faces = scene.model.faces.cpu().numpy()
+    start = float(np.linalg.norm(pelvis[0] - pelvis[1]))
+    step = np.array([direction[0], direction[1], 0.0])
+    lo_move, hi_move = -0.3, start  # how far B moves towards A: negative is away
+    for _ in range(steps):
+        mid = 0.5 * (lo_move + hi_move)
+        if pair_penetration(verts[0], verts[1] + mid * step, faces) > touch_m:
+            hi_move = mid
+        else:
+            lo_move = mid
+    return start - lo_move
+
+
+def body_ellipsoids(scene: _Scene, joints: np.ndarray, person: int, left: np.ndarray, back: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ellipsoids bounding a person's torso and head: centres (K, 3), axes (K, 3, 3) rows left/back/up,
+    radii (K, 3), from the measured torso sizes and the posed joints (24, 3)."""
+    t = scene.torso[person]
+    up = np.array([0.0, 0.0, 1.0])
+    rows = []
+    for joint, (front, rear, half_width, height) in (
+            (0, (t.waist_front, t.waist_back, t.waist_half_width, 0.10)),
+            (3, (t.waist_front, t.waist_back, t.waist_half_width, 0.10)),
+            (6, (t.chest_front, t.chest_back, t.chest_half_width, 0.10)),
+            (9, (t.chest_front, t.chest_back, t.chest_half_width, 0.10)),
+            (15, (0.10, 0.10, 0.085, 0.13))):
+        centre = joints[joint] + back * (rear - front) / 2
+        rows.append((centre, (half_width, (front + rear) / 2, height)))
+    centres = np.stack([r[0] for r in rows])
+    radii = np.array([r[1] for r in rows])
+    axes = np.repeat(np.stack([left, back, up])[None], len(rows), axis=0)
+    return centres, axes, radii
+
+
+def solve_arms(scene: _Scene, poses: np.ndarray, transl: np.ndarray, targets: dict, iterations: int,
+               avoid: dict | None = None, arm_radius: float = 0.05) -> np.ndarray:
+    """Fit arm rotations so chosen joints reach world targets: targets {(person, joint): (3,)}.
+
+    Only collar, shoulder and elbow rotations of the people named in `targets` move; a prior keeps them
+    near the starting pose, and points along each moving arm (hand and fingertips included) are kept
+    outside the partner's torso and head ellipsoids `avoid` {person: (centres, axes, radii)}, grown by
+    `arm_radius`. Returns the new poses (P, 24, 3).
+    """
+    f32 = dict(dtype=torch.float32)
+    rest = torch.as_tensor(scene.rest_joints[:len(poses)], **f32)
+    pose0 = torch.as_tensor(poses, **f32)[:, None]
+    delta = torch.zeros_like(pose0, requires_grad=True)
+    free = torch.zeros(pose0.shape[0], 1, 24, 1)
+    for person, _ in targets:
+        free[person, 0, list(ARM_JOINTS) + [20, 21]] = 1.0
+    keys = list(targets)
+    who = torch.tensor([k[0] for k in keys])
+    which = torch.tensor([k[1] for k in keys])
+    goal = torch.as_tensor(np.stack([targets[k] for k in keys]), **f32)
+    tr = torch.as_tensor(transl, **f32)[:, None]
+    shells = {p: tuple(torch.as_tensor(a, **f32) for a in e) for p, e in (avoid or {}).items()}
+    frac = torch.linspace(0.2, 1.0, 5)[:, None]
+    optimiser = torch.optim.Adam([delta], lr=0.05)
+    for _ in range(iterations):
+        optimiser.zero_grad()
+        joints = posed_joints(rest, scene.parents, pose0 + delta * free, tr)[:, 0]
+        loss = ((joints[who, which] - goal) ** 2).sum(-1).mean() + 1e-3 * (delta ** 2).sum(-1).mean()
+        arm_points = {}
+        for person, (centres, axes, radii) in shells.items():
+            j = joints[person]
+            tips = [j[22] + (j[22] - j[20]) * 0.8, j[23] + (j[23] - j[21]) * 0.8]
+            bones = [(j[16], j[18]), (j[18], j[20]), (j[20], j[22]), (j[22], tips[0]),
+                     (j[17], j[19]), (j[19], j[21]), (j[21], j[23]), (j[23], tips[1])]
+            pts = arm_points[person] = torch.cat([a + (b - a) * frac for a, b in bones])  # (M, 3)
+            local = torch.einsum("kij,mkj->mki", axes, pts[:, None] - centres) / (radii + arm_radius)
+            inside = torch.relu(1.0 - local.norm(dim=-1))
+            loss = loss + 10.0 * (inside ** 2).sum()
+        if len(arm_points) == 2:  # the two people's arms must not cross through each other
+            gap = torch.cdist(arm_points[0], arm_points[1])
+            loss = loss + 10.0 * (torch.relu(2 * arm_radius - gap) ** 2).sum()
+        loss.backward()
+        optimiser.step()
+    return (pose0 + delta * free)[:, 0].detach().double().numpy()
+
+
+def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Key poses (2, 24, 3), headings (2,) and pelvis xy (2, 2) of the touching pair."""
+    ta, tb = scene.torso[0], scene.torso[1]
+    poses = np.stack([standing_pose(rng), standing_pose(rng)])
+    lean = np.zeros(2)
+    if name in ("hug", "dance_hold"):  # face to face along x: A at -x facing +x, B at +x facing -x
+        headings = np.array([0.0, np.pi])
+        gap, lean[:] = (0.004, 5.0) if name == "hug" else (0.08, 2.0)  # leaning in keeps the feet apart
+        chest = scene.rest_joints[:2, 9, 1] - scene.rest_joints[:2, 0, 1]
+        d = ta.chest_front + tb.chest_front + gap - float(np.sum(chest * np.sin(np.deg2rad(lean))))
+        d = max(d, ta.waist_front + tb.waist_front + gap)
+        side = 0.05 if name == "hug" else 0.08  # B a little to A's right, as people stand in a hold
+        pelvis = np.array([[-d / 2, side / 2], [d / 2, -side / 2]])
+        for i in range(2):  # heads turned and tilted to their own left, past each other
+            poses[i, 12] = _rv("yz", [20, -8])
+            poses[i, 15] = _rv("yz", [25, -10])
+            poses[i, 1], poses[i, 2] = _rv("xy", [-4, 15]), _rv("xy", [-4, -15])  # toes out
+    elif name == "arm_over_shoulder":  # side by side facing +x, B on A's right (-y)
+        headings = np.array([0.0, 0.0])
+        d = ta.chest_half_width + tb.chest_half_width + 0.11  # B's hanging left arm between them
+        pelvis = np.array([[0.0, d / 2], [0.0, -d / 2]])
+        # start with the arms that will reach across out of the way: A's right arm up, B's left back
+        poses[0, 17] = _rv("z", -80)
+        poses[1, 16] = (Rotation.from_euler("y", 50, degrees=True) * Rotation.from_euler("z", -50, degrees=True)).as_rotvec()
+    else:
+        raise MotionError(f"unknown procedural motion {name!r}; choose from {', '.join(PROCEDURAL_MOTIONS)}")
+    orient = [Rotation.from_rotvec(global_orient(h)) for h in headings]
+    key = poses.copy()
+    for i in range(2):  # lean forward about the pelvis, feet kept flat
+        key[i, 0] = (orient[i] * Rotation.from_euler("x", lean[i], degrees=True)).as_rotvec()
+        key[i, 7] = key[i, 8] = _rv("x", -lean[i])
+    left = [o.apply([1.0, 0.0, 0.0]) for o in orient]  # each person's left, world
+    back = [-o.apply([0.0, 0.0, 1.0]) for o in orient]  # each person's back direction
+    faces = scene.model.faces.cpu().numpy()
+    posed = key
+    # B towards A until the bodies touch, then the arms
+    towards = pelvis[0] - pelvis[1]
+    distance = float(np.linalg.norm(towards))
+    pelvis[1] += towards * (1.0 - closest_approach(scene, posed, pelvis, towards / distance) / distance)
+    transl = np.stack([scene.transl(i, pelvis[i]) for i in range(2)])
+    joints = scene.joints(key, transl)
+    for margin in (0.0, 0.03, 0.06, 0.09):  # open the arms until they no longer cut into the partner
+        targets = _arm_targets(name, joints, scene.torso[:2], left, back, margin)
+        avoid = {p: body_ellipsoids(scene, joints[1 - p], 1 - p, left[1 - p], back[1 - p]) for p in range(2)}
+        posed = solve_arms(scene, key, transl, targets, iterations, avoid)
+        f = lambda v: torch.as_tensor(v, dtype=torch.float32)  # noqa: E731
+        with torch.no_grad():
+            verts = scene.model(f(scene.betas[:2]), f(posed[:, 0]), f(posed[:, 1:].reshape(2, 69)),
+                                f(transl)).vertices.double().numpy()
+        depth = pair_penetration(verts[0], verts[1], faces)
+        if depth <= 0.01:
+            break
+    log.debug("%s: arms placed with margin %.2f m, key-pose interpenetration %.1f mm", name, margin,
+              1000 * depth)
+    return posed, headings, pelvis
+
+
+def _arm_targets(name: str, joints: np.ndarray, torso: list[Torso], left: list, back: list,
+                 margin: float) -> dict:
+    """IK targets {(person, joint): world (3,)} for the touching arms, `margin` m further out."""
+    ta, tb = torso
+    x, up = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    m = margin
+    targets = {}
+    if name == "hug":  # A's arms over B's shoulders, B's arms around A's waist
+        for side, (wrist, elbow) in ((1, (20, 18)), (-1, (21, 19))):
+            across = side * left[0]  # A's left hand goes to B's right side, both at world side +left[0]
+            shoulder = joints[1, 17 if side > 0 else 16]  # B's shoulder on that side
+            targets[(0, elbow)] = shoulder + across * (0.06 + m) + back[1] * 0.04 + up * 0.10
+            targets[(0, wrist)] = joints[1, 9] + across * 0.07 + back[1] * (tb.chest_back + 0.05 + m) + up * 0.10
+            across_b = side * left[1]
+            targets[(1, elbow)] = joints[0, 3] + across_b * (ta.waist_half_width + 0.07 + m)
+            targets[(1, wrist)] = joints[0, 3] + across_b * 0.05 + back[0] * (ta.waist_back + 0.05 + m)
+    elif name == "arm_over_shoulder":
+        targets[(0, 19)] = joints[1, 12] + back[1] * (0.09 + m) + up * (0.03 + m)  # A's right elbow behind B's neck
+        targets[(0, 21)] = joints[1, 17] + up * (0.035 + m) + back[1] * 0.02  # A's right hand on B's far shoulder
+        targets[(1, 18)] = joints[0, 3] + back[0] * (ta.waist_back + 0.06 + m) + left[0] * -0.02  # B's left arm
+        targets[(1, 20)] = joints[0, 3] + back[0] * (ta.waist_back + 0.04 + m) + left[0] * (ta.waist_half_width * 0.6)
+    else:  # dance hold: A's right hand on B's left shoulder blade, B's left hand on A's right shoulder
+        targets[(0, 19)] = joints[1, 9] + left[1] * (tb.chest_half_width + 0.08 + m) - up * 0.05
+        targets[(0, 21)] = joints[1, 9] + left[1] * 0.08 + back[1] * (tb.chest_back + 0.04 + m)
+        targets[(1, 20)] = joints[0, 17] + up * (0.07 + m)
+        targets[(1, 18)] = joints[0, 17] + back[1] * 0.15 - up * 0.12 - left[0] * 0.05
+        joined = 0.5 * (joints[0, 16] + joints[1, 17]) + left[0] * 0.32 + up * 0.05
+        targets[(0, 20)] = joined - x * 0.045
+        targets[(1, 21)] = joined + x * 0.045
+        targets[(0, 18)] = joints[0, 16] + left[0] * 0.2 - up * 0.15 + x * 0.02
+        targets[(1, 19)] = joints[1, 17] + left[0] * 0.2 - up * 0.15 - x * 0.02
+    return targets
+
+
+def _sway(key: np.ndarray, phase: np.ndarray, amplitude_deg: float, offset: float) -> np.ndarray:
+    """Poses (T, 24, 3): the key pose with spine and head swaying gently at `phase` (T,)."""
+    poses = np.repeat(key[None], len(phase), axis=0)
+    for t, ph in enumerate(phase):
+        for joint, axis, gain in ((6, "z", 1.0), (9, "z", 0.5), (15, "y", 1.5)):
+            r = Rotation.from_rotvec(key[joint]) * Rotation.from_euler(axis, gain * amplitude_deg
+                                                                        * np.sin(ph + offset), degrees=True)
+            poses[t, joint] = r.as_rotvec()
+    return poses
+
+
+def _bystander(scene: _Scene, person: int, angle: float, t: np.ndarray, rng: np.random.Generator,
+               config: ProceduralConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Poses (T, 24, 3) and translations (T, 3) of someone standing or walking at `angle` round the pair."""
+    radius = rng.uniform(*config.bystander_radius_m)
+    start = radius * np.array([np.cos(angle), np.sin(angle)])
+    if rng.random() < 0.5:  # standing, facing roughly the pair
+        heading = angle + np.pi + rng.normal(0, 0.4)
+        poses = _sway(standing_pose(rng), 2 * np.pi * t / 3.0, 1.5, rng.uniform(0, 2 * np.pi))
+        pelvis = np.repeat(start[None], len(t), axis=0)
+    else:  # walking past, tangent to the circle
+        heading = angle + np.pi / 2 * rng.choice([-1, 1])
+        step_hz = 1.8 * config.walk_speed_mps / 1.0
+        poses = walking_pose(2 * np.pi * step_hz / 2 * t + rng.uniform(0, 2 * np.pi), rng)
+        pelvis = start + config.walk_speed_mps * t[:, None] * np.array([np.cos(heading), np.sin(heading)])
+    poses[:, 0] = global_orient(heading)
+    transl = np.stack([scene.transl(person, p) for p in pelvis])
+    return poses, transl
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Smallest vertex-to-vertex distance between two meshes (V, 3)."""
+    from scipy.spatial import cKDTree
+    return float(cKDTree(b).query(a, k=1)[0].min())
+
+
+def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: float = 30.0, seed: int = 0,
+                      body_model=None, config: ProceduralConfig = ProceduralConfig()) -> Motion:
+    """A short close-contact motion `name` (one of PROCEDURAL_MOTIONS) of 2 people plus bystanders.
+
+    Args:
+        people: 2 to 4; people beyond the touching pair stand or walk 1.6-2.4 m away.
+        frames, fps: length and rate; seed: betas, bystanders and small pose variations.
+    Returns:
+        Motion whose `info` holds the measured interpenetration (max over frames, metres) and the
+        pair's per-frame smallest surface distance (contact).
+    """
+    if name not in PROCEDURAL_MOTIONS:
+        raise MotionError(f"unknown procedural motion {name!r}; choose from {', '.join(PROCEDURAL_MOTIONS)}")
+    if not 2 <= people <= 4:
+        raise MotionError(f"procedural motion {name!r}: people must be 2 to 4, got {people}")
+    if frames < 1 or not fps > 0:
+        raise MotionError(f"procedural motion {name!r}: needs frames >= 1 and fps > 0")
+    model = _model(body_model)
+    rng = np.random.default_rng(seed)
+    betas = sample_betas(people, seed, RetargetConfig())
+    scene = _Scene(model, betas)
+    key, headings, pelvis = _pair_layout(name, scene, rng, config.ik_iterations)
+    t = np.arange(frames) / fps
+    phase = 2 * np.pi * t / 3.0 + rng.uniform(0, 2 * np.pi)  # a 3 s sway
+    turn = np.deg2rad(config.sway_deg) * np.sin(phase)  # the pair turning together about its centre
+    all_poses, all_transl = [], []
+    for i in range(2):
+        poses = _sway(key[i], phase, config.spine_sway_deg, offset=np.pi * i)
+        xy = np.stack([[np.cos(a) * pelvis[i, 0] - np.sin(a) * pelvis[i, 1],
+                        np.sin(a) * pelvis[i, 0] + np.cos(a) * pelvis[i, 1]] for a in turn])
+        poses[:, 0] = [global_orient(headings[i] + a) for a in turn]
+        all_poses.append(poses)
+        all_transl.append(np.stack([scene.transl(i, p) for p in xy]))
+    base = rng.uniform(0, 2 * np.pi)
+    for i in range(2, people):
+        poses, transl = _bystander(scene, i, base + (i - 1) * 2 * np.pi / 3, t, rng, config)
+        all_poses.append(poses)
+        all_transl.append(transl)
+    motion = Motion([PersonMotion(betas[i], p[:, 0], p[:, 1:].reshape(frames, 69), tr)
+                     for i, (p, tr) in enumerate(zip(all_poses, all_transl))], fps, name, "procedural")
+    return _settle(motion, model, config)
+
+
+def _settle(motion: Motion, model, config: ProceduralConfig) -> Motion:
+    """Feet on the floor, interpenetration resolved, figures recorded."""
+    verts = motion_vertices(motion, model)
+    transl = np.stack([p.transl for p in motion.people])
+    lift = -verts[..., 2].min(axis=(1, 2))
+    transl[..., 2] += lift[:, None]
+    verts[..., 2] += lift[:, None, None]
+    faces = model.faces.cpu().numpy()
+    shifts, before, after = separate_people(verts, faces, config.penetration_tolerance_m)
+    transl += shifts
+    verts += shifts[:, :, None]
+    gap = np.array([_min_distance(verts[0, f], verts[1, f]) for f in range(motion.num_frames)])
+    info = {"penetration_max_m_before": float(before.max()), "penetration_max_m": float(after.max()),
+            "contact_gap_max_m": float(gap.max()), "separation_max_m": float(np.linalg.norm(shifts, axis=-1).max())}
+    log.info("%s: max interpenetration %.1f mm (before %.1f), pair gap <= %.1f mm", motion.name,
+             1000 * after.max(), 1000 * before.max(), 1000 * gap.max())
+    people = [p.with_poses(p.poses, transl[i]) for i, p in enumerate(motion.people)]
+    return Motion(people, motion.fps, motion.name, motion.source, info)
