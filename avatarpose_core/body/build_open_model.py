@@ -115,6 +115,21 @@ def _t_pose(vertices: np.ndarray, heads: np.ndarray, weights: np.ndarray, labels
     return posed, posed_heads
 
 
+def _random_posed(vertices: np.ndarray, joints: np.ndarray, weights: np.ndarray, seed: int) -> np.ndarray:
+    """Each sample (S, V, 3) skinned on SMPL's tree in a random pose (N(0, 0.35 rad) per axis)."""
+    from smplx.lbs import batch_rigid_transform, batch_rodrigues
+
+    from .lbs import skin_points
+
+    g = torch.Generator().manual_seed(seed)
+    pose = 0.35 * torch.randn(len(vertices), 24, 3, generator=g, dtype=torch.float64)
+    pose[:, 0] = 0.0
+    rot = batch_rodrigues(pose.reshape(-1, 3)).reshape(len(vertices), 24, 3, 3)
+    parents = torch.tensor(SMPL24_PARENTS)
+    _, transforms = batch_rigid_transform(rot, torch.from_numpy(joints), parents, dtype=torch.float64)
+    return skin_points(torch.from_numpy(vertices), torch.from_numpy(weights), transforms).numpy()
+
+
 def _fit_convex_weights(sources: np.ndarray, targets: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Non-negative, sum-to-one weights over `candidates` so that sources @ w ~ targets.
 
@@ -216,7 +231,13 @@ def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, 
 
     J_regressor = np.stack([_fit_convex_weights(samples, joints[:, j], nearest(joints[:, j].mean(0), 256))
                             for j in range(24)])
-    landmarks = [_fit_convex_weights(samples, keypoints[:, k], nearest(keypoints[:, k].mean(0), 96))
+    # keypoints must follow the pose too: fit them on rest and randomly posed samples
+    num_posed = min(num_samples, 200)
+    posed_raw = _random_posed(raw_vertices[:num_posed], joints[:num_posed], weights @ group, seed + 1)
+    posed_samples, posed_keypoints = transfer(posed_raw), np.einsum("kv,svc->skc", coco_rows, posed_raw)
+    fit_samples = np.concatenate([samples, posed_samples])
+    fit_keypoints = np.concatenate([keypoints, posed_keypoints])
+    landmarks = [_fit_convex_weights(fit_samples, fit_keypoints[:, k], nearest(keypoints[:, k].mean(0), 96))
                  for k in range(keypoints.shape[1])]
     crown_raw = body_ids[np.argmax(body.vertices[:, 1])]
     crown_point, _, crown_tri = trimesh.proximity.closest_point(dec, mean_raw[crown_raw][None])
@@ -231,6 +252,8 @@ def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, 
     kintree = np.stack([np.array(SMPL24_PARENTS), np.arange(24)])
     joint_err = np.linalg.norm(np.einsum("jv,svc->sjc", J_regressor, samples) - joints, axis=-1).mean(0)
     kp_err = np.linalg.norm(np.einsum("kv,svc->skc", landmarks[:-1], samples) - keypoints, axis=-1).mean(0)
+    kp_posed_err = np.linalg.norm(np.einsum("kv,svc->skc", landmarks[:-1], posed_samples) - posed_keypoints,
+                                  axis=-1).mean(0)
     info = {
         "source": f"anny {anny.__version__} (Apache-2.0, NAVER) with MakeHuman/MPFB2 data (CC0)",
         "seed": seed, "num_samples": num_samples, "num_vertices": len(v_template), "num_faces": len(dec.faces),
@@ -238,6 +261,7 @@ def build(num_samples: int, seed: int, target_vertices: int) -> tuple[dict[str, 
         "pca_mean_reconstruction_error_m": float(np.linalg.norm(recon - samples, axis=-1).mean()),
         "joint_regressor_mean_error_m": dict(zip(SMPL24_NAMES, joint_err.round(4).tolist())),
         "keypoint_regressor_mean_error_m": dict(zip(LANDMARK_NAMES, kp_err.round(4).tolist())),
+        "keypoint_regressor_posed_mean_error_m": dict(zip(LANDMARK_NAMES, kp_posed_err.round(4).tolist())),
         "command": "python -m avatarpose_core.body.build_open_model " + " ".join(sys.argv[1:]),
     }
     arrays = {
