@@ -37,7 +37,7 @@ class InitConfig:
     smpl_fit: SMPLFitConfig = field(default_factory=SMPLFitConfig)
     refine_2d: bool = False                 # the paper's "SMPL fitted to 2D" baseline after the 3D fit
     fit_2d: Fit2DConfig = field(default_factory=Fit2DConfig)
-    image_margin: float = 0.0               # keypoints this far outside the image are dropped (pixels)
+    image_margin: float = 0.0               # keypoints up to this far outside the image are kept (pixels)
 
 
 class Initialiser:
