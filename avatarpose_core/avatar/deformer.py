@@ -34,11 +34,14 @@ class SkinnedBody(Protocol):
 
 @dataclass(frozen=True)
 class DeformerConfig:
-    """`max_distance` metres (5 cm in the release), `k` nearest vertices, canonical `hip_angle` radians."""
+    """`max_distance` metres (5 cm in the release), `k` nearest vertices, canonical `hip_angle` radians,
+    `search_workers` threads of the KD-tree query (1: measured fastest on a loaded 2-core machine, where
+    thread hand-offs cost more than the ~30 ms query of 25k points)."""
 
     max_distance: float = 0.05
     k: int = 1
     hip_angle: float = math.pi / 6
+    search_workers: int = 1
 
 
 # --- pure maths --------------------------------------------------------------------------------------
@@ -79,10 +82,11 @@ def da_pose(num_joints: int, hip_angle: float, batch: int = 1, dtype=torch.float
     return pose
 
 
-def nearest_vertices(tree: cKDTree, points: np.ndarray, k: int,
-                     max_distance: float) -> tuple[np.ndarray, np.ndarray]:
-    """k nearest vertices of points (N, 3): indices (N, k) and distances (N, k), inf beyond max_distance."""
-    dist, idx = tree.query(points, k=k, distance_upper_bound=max_distance, workers=-1)
+def nearest_vertices(tree: cKDTree, points: np.ndarray, k: int, max_distance: float,
+                     workers: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """k nearest vertices of points (N, 3): indices (N, k) and distances (N, k), inf beyond max_distance.
+    `workers` threads of scipy (-1: all cores)."""
+    dist, idx = tree.query(points, k=k, distance_upper_bound=max_distance, workers=workers)
     if k == 1:
         dist, idx = dist[:, None], idx[:, None]
     return idx, dist
@@ -98,12 +102,15 @@ class PosedBody:
         vertices: (V, 3) posed world vertices (may carry gradients).
         canonical_from_posed: (V, 3, 4) per-vertex inverse skinning transforms (carry gradients).
         root_from_world: (3, 4) world -> root (pelvis) frame, detached (for the occupancy grid).
+        near_cells: optional (R, R, R) bool occupancy cells near this pose (fixed poses only: lets the
+            renderer skip cells that only other frames of the window occupy).
     """
 
     vertices: torch.Tensor
     canonical_from_posed: torch.Tensor
     root_from_world: torch.Tensor
     _tree: cKDTree | None = field(default=None, repr=False)
+    near_cells: torch.Tensor | None = None
 
     @property
     def tree(self) -> cKDTree:
@@ -114,7 +121,7 @@ class PosedBody:
     def detached(self) -> "PosedBody":
         """The same body without autograd history (for avatar learning with fixed poses)."""
         return PosedBody(self.vertices.detach(), self.canonical_from_posed.detach(), self.root_from_world,
-                         self._tree)
+                         self._tree, self.near_cells)
 
 
 def _check_pose_shapes(betas, global_orient, body_pose, transl, num_joints: int) -> int:
@@ -174,6 +181,32 @@ class InverseLBSDeformer:
             raise AvatarError(f"DeformerConfig: k must be >= 1 and max_distance > 0, got {config}")
         self.config = config
 
+    def lookup(self, points: torch.Tensor, body: PosedBody) -> "SkinningLookup":
+        """Nearest-vertex search (no gradient) for world points (N, 3): which are valid and their vertices."""
+        cfg = self.config
+        idx, dist = nearest_vertices(body.tree, points.detach().cpu().double().numpy(), cfg.k, cfg.max_distance,
+                                     cfg.search_workers)
+        valid = np.isfinite(dist[:, 0])
+        keep = torch.as_tensor(np.nonzero(valid)[0], device=points.device)
+        idx, dist = idx[valid], dist[valid]
+        weights = None
+        if cfg.k > 1:
+            finite = np.isfinite(dist)
+            idx = np.where(finite, idx, idx[:, :1])
+            w = np.where(finite, 1.0 / np.maximum(dist, 1e-4), 0.0)
+            weights = torch.as_tensor(w / w.sum(1, keepdims=True), dtype=torch.float32, device=points.device)
+        return SkinningLookup(keep, torch.as_tensor(idx, device=points.device), weights)
+
+    @staticmethod
+    def transform(points: torch.Tensor, body: PosedBody, lookup: "SkinningLookup") -> torch.Tensor:
+        """Canonical positions (M, 3) of the valid points (M, 3) = points[lookup.keep], differentiable
+        w.r.t. the body's transforms."""
+        transforms = body.canonical_from_posed
+        if lookup.weights is None:
+            return apply_affine(transforms[lookup.vertex[:, 0]], points)
+        blended = (lookup.weights.to(transforms.dtype)[:, :, None, None] * transforms[lookup.vertex]).sum(1)
+        return apply_affine(blended, points)
+
     def __call__(self, points: torch.Tensor, body: PosedBody) -> tuple[torch.Tensor, torch.Tensor]:
         """Canonical positions of the valid points.
 
@@ -184,18 +217,19 @@ class InverseLBSDeformer:
             canonical (M, 3) (differentiable w.r.t. the body's transforms), keep (M,) long: indices of
             the valid points (within max_distance of the body).
         """
-        cfg = self.config
-        idx, dist = nearest_vertices(body.tree, points.detach().cpu().double().numpy(), cfg.k, cfg.max_distance)
-        valid = np.isfinite(dist[:, 0])
-        keep = torch.as_tensor(np.nonzero(valid)[0], device=points.device)
-        idx_t = torch.as_tensor(idx[valid], device=points.device)
-        x = points[keep]
-        transforms = body.canonical_from_posed
-        if cfg.k == 1:
-            return apply_affine(transforms[idx_t[:, 0]], x), keep
-        d = dist[valid]
-        w = np.where(np.isfinite(d), 1.0 / np.maximum(d, 1e-4), 0.0)
-        w = torch.as_tensor(w / w.sum(1, keepdims=True), dtype=transforms.dtype, device=points.device)
-        idx_t = torch.where(torch.isfinite(torch.as_tensor(d, device=points.device)), idx_t, idx_t[:, :1])
-        blended = (w[:, :, None, None] * transforms[idx_t]).sum(1)
-        return apply_affine(blended, x), keep
+        found = self.lookup(points, body)
+        return self.transform(points[found.keep], body, found), found.keep
+
+
+@dataclass
+class SkinningLookup:
+    """Result of the nearest-vertex search: keep (M,) indices of the valid points, vertex (M, k) their
+    nearest vertices, weights (M, k) inverse-distance blend weights (None for k = 1)."""
+
+    keep: torch.Tensor
+    vertex: torch.Tensor
+    weights: torch.Tensor | None
+
+    def select(self, rows: torch.Tensor) -> "SkinningLookup":
+        """The lookup of a subset (rows index into keep)."""
+        return SkinningLookup(self.keep[rows], self.vertex[rows], None if self.weights is None else self.weights[rows])

@@ -15,7 +15,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from avatarpose_core.avatar.deformer import apply_affine
 
@@ -86,23 +85,38 @@ class OccupancyGrid(torch.nn.Module):
         ijk = torch.stack([flat // (r * r), (flat // r) % r, flat % r], -1).float()
         return (ijk + 0.5) * self.cell_size - self.config.half_extent + self.center
 
-    def is_occupied(self, points_root: torch.Tensor) -> torch.Tensor:
-        """(N,) bool: root-frame points (N, 3) that fall in occupied cells."""
+    def is_occupied(self, points_root: torch.Tensor, near: torch.Tensor | None = None) -> torch.Tensor:
+        """(N,) bool: root-frame points (N, 3) that fall in occupied cells (and, if given, in the cells
+        `near` (R, R, R) of one frame's body)."""
         flat, inside = self.cell_index(points_root)
-        return self.occupied.reshape(-1)[flat] & inside
+        grid = self.occupied if near is None else self.occupied & near
+        return grid.reshape(-1)[flat] & inside
+
+    def near_cells(self, vertices_root: torch.Tensor) -> torch.Tensor:
+        """(R, R, R) bool: cells within init_margin (plus up to a cell) of a vertex of the body (V, 3)
+        (root frame), a superset of the cells where this pose can have density: the cells holding a
+        vertex, dilated by a cube max-pool (fast: no search over the grid)."""
+        r, h = self.config.resolution, self.cell_size
+        n = int(np.ceil(self.config.init_margin / h + 0.5))
+        flat, inside = self.cell_index(vertices_root.detach().to(self.center.device))
+        hit = torch.zeros(r ** 3, device=self.center.device)
+        hit[flat[inside]] = 1.0
+        near = hit.reshape(1, 1, r, r, r)
+        for axis in range(3):  # separable cube dilation
+            k = [1, 1, 1]
+            k[axis] = 2 * n + 1
+            pad = [0, 0, 0]
+            pad[axis] = n
+            near = F.max_pool3d(near, kernel_size=tuple(k), stride=1, padding=tuple(pad))
+        return near.reshape(r, r, r) > 0
 
     def init_from_bodies(self, vertices_root: list[torch.Tensor]) -> None:
-        """Support and occupancy from posed bodies: cells whose centre is within init_margin + half a cell
-        diagonal of a vertex of any body (list of (V, 3) root-frame vertices, one per frame)."""
-        centers = self.cell_centers().cpu().double().numpy()
-        radius = self.config.init_margin + 0.5 * np.sqrt(3.0) * self.cell_size
-        near = np.zeros(len(centers), dtype=bool)
-        for v in vertices_root:
-            dist, _ = cKDTree(v.detach().cpu().double().numpy()).query(centers, distance_upper_bound=radius,
-                                                                       workers=-1)
-            near |= np.isfinite(dist)
+        """Support and occupancy from posed bodies: the union of their `near_cells` (list of (V, 3)
+        root-frame vertices, one per frame)."""
         r = self.config.resolution
-        support = torch.as_tensor(near.reshape(r, r, r), device=self.center.device)
+        support = torch.zeros(r, r, r, dtype=torch.bool, device=self.center.device)
+        for v in vertices_root:
+            support |= self.near_cells(v)
         self.support.copy_(self.support | support)
         self.occupied.copy_(self.occupied | support)
         # A density above 1/density_scale keeps a fresh cell occupied until the field says otherwise.

@@ -51,9 +51,14 @@ class PersonAvatar(nn.Module):
         grid = OccupancyGrid(0.5 * (rest.amin(0) + rest.amax(0)), config.occupancy)
         return cls(field_module, grid, InverseLBSDeformer(config.deformer))
 
-    def init_occupancy(self, bodies: list[PosedBody]) -> None:
-        """Add the cells near these posed bodies (one per frame of a window) to the grid."""
-        self.occupancy.init_from_bodies([apply_affine(b.root_from_world, b.vertices.detach()) for b in bodies])
+    def init_occupancy(self, bodies: list[PosedBody], per_frame: bool = False) -> None:
+        """Add the cells near these posed bodies (one per frame of a window) to the grid; with
+        `per_frame`, also store each body's own near cells on it (for fixed poses)."""
+        roots = [apply_affine(b.root_from_world, b.vertices.detach()) for b in bodies]
+        self.occupancy.init_from_bodies(roots)
+        if per_frame:
+            for body, root in zip(bodies, roots):
+                body.near_cells = self.occupancy.near_cells(root)
 
     def query(self, points: torch.Tensor, body: PosedBody, skip_empty: bool = True,
               with_color: bool = True) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
@@ -70,7 +75,7 @@ class PersonAvatar(nn.Module):
         """
         keep = torch.arange(points.shape[0], device=points.device)
         if skip_empty:
-            occupied = self.occupancy.is_occupied(apply_affine(body.root_from_world, points.detach()))
+            occupied = self.occupancy.is_occupied(apply_affine(body.root_from_world, points.detach()), body.near_cells)
             keep = keep[occupied]
         canonical, valid = self.deformer(points[keep], body)
         keep = keep[valid]

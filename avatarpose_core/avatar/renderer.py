@@ -11,22 +11,31 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import logging
+
 import torch
 
-from avatarpose_core.avatar.compositing import composite_rays, composite_weights, person_opacity, sort_samples
-from avatarpose_core.avatar.deformer import PosedBody
+from avatarpose_core.avatar.compositing import (composite_rays, composite_weights, person_opacity, sort_samples,
+                                                transmittance)
+from avatarpose_core.avatar.deformer import PosedBody, apply_affine
 from avatarpose_core.avatar.errors import AvatarError
 from avatarpose_core.avatar.person import PersonAvatar
 from avatarpose_core.avatar.sampler import SamplerConfig, body_bounds, ray_aabb, stratified_samples
 
+logger = logging.getLogger(__name__)
+
 
 @dataclass(frozen=True)
 class RendererConfig:
-    """Sampling, background colour (RGB in [0, 1]) and the chunk of rays rendered at once."""
+    """Sampling, background colour (RGB in [0, 1]); `skip_empty` uses the occupancy grids; `two_pass`
+    first evaluates densities without gradient and keeps only samples with density > 0 and
+    transmittance > `min_transmittance` for the full (colour, gradient) evaluation."""
 
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     skip_empty: bool = True
+    two_pass: bool = True
+    min_transmittance: float = 1e-4
 
 
 @dataclass
@@ -77,24 +86,51 @@ class LayeredRenderer:
         num_rays = origins.shape[0]
         if background is None:
             background = origins.new_tensor(self.config.background)
-        parts = []
-        for person, (avatar, body) in enumerate(zip(avatars, bodies)):
-            lo, hi = body_bounds(body.vertices, self.config.sampler.margin)
-            t_near, t_far, hit = ray_aabb(origins, directions, lo, hi)
-            samples = stratified_samples(origins, directions, t_near, t_far, hit, self.config.sampler,
+        cfg = self.config
+        # 1. Per person: samples in its box, empty cells skipped, nearest-vertex lookup (no gradient).
+        people = []
+        for avatar, body in zip(avatars, bodies):
+            lo, hi = body_bounds(body.vertices, cfg.sampler.margin)
+            samples = stratified_samples(origins, directions, *ray_aabb(origins, directions, lo, hi), cfg.sampler,
                                          generator, jitter)
-            sigma, rgb, keep = avatar.query(samples.points, body, skip_empty=self.config.skip_empty)
-            samples = samples.select(keep)
-            parts.append((samples, sigma, rgb, torch.full_like(samples.ray_index, person)))
-        ray_index = torch.cat([p[0].ray_index for p in parts])
-        t = torch.cat([p[0].t for p in parts])
+            if cfg.skip_empty:
+                samples = samples.select(avatar.occupancy.is_occupied(
+                    apply_affine(body.root_from_world, samples.points), body.near_cells))
+            found = avatar.deformer.lookup(samples.points, body)
+            people.append((samples.select(found.keep), found))
+        ray_index = torch.cat([s.ray_index for s, _ in people])
+        t = torch.cat([s.t for s, _ in people])
+        person = torch.cat([torch.full_like(s.ray_index, p) for p, (s, _) in enumerate(people)])
+        local = torch.cat([torch.arange(s.t.numel(), device=t.device) for s, _ in people])
         order = sort_samples(ray_index, t)
-        ray_index, t = ray_index[order], t[order]
-        delta = torch.cat([p[0].delta for p in parts])[order]
-        points = torch.cat([p[0].points for p in parts])[order]
-        sigma = torch.cat([p[1] for p in parts])[order]
-        rgb = torch.cat([p[2] for p in parts])[order]
-        person = torch.cat([p[3] for p in parts])[order]
+        # 2. Density-only pass without gradient: drop samples that cannot contribute (zero density, or
+        #    behind an opaque layer); their gradients vanish too (relu, transmittance), so this is exact
+        #    up to min_transmittance.
+        if cfg.two_pass and order.numel() > 0:
+            with torch.no_grad():
+                sigma0 = torch.cat([avatar.field.density(avatar.deformer.transform(s.points, body, found))
+                                    if s.t.numel() else s.t for avatar, body, (s, found) in
+                                    zip(avatars, bodies, people)])[order]
+                delta0 = torch.cat([s.delta for s, _ in people])[order]
+                T0 = transmittance(sigma0, delta0, ray_index[order])
+                order = order[(sigma0 > 0) & (T0 > cfg.min_transmittance)]
+        ray_index, t, person, local = ray_index[order], t[order], person[order], local[order]
+        logger.debug("render: %d rays, %d samples after skipping, %d evaluated", num_rays, sum(s.t.numel() for s, _ in people), order.numel())
+        # 3. Full field with gradients on the survivors, person by person, back in depth order.
+        values, positions = [], []
+        for p, (avatar, body, (s, found)) in enumerate(zip(avatars, bodies, people)):
+            pos = torch.nonzero(person == p, as_tuple=True)[0]
+            if pos.numel() == 0:
+                continue
+            rows = local[pos]
+            sigma_p, rgb_p = avatar.field(avatar.deformer.transform(s.points[rows], body, found.select(rows)))
+            values.append(torch.cat([sigma_p[:, None], rgb_p, s.points[rows], s.delta[rows, None]], 1))
+            positions.append(pos)
+        if values:
+            packed = torch.cat(values)[torch.argsort(torch.cat(positions))]
+        else:
+            packed = origins.new_zeros((0, 8))
+        sigma, rgb, points, delta = packed[:, 0], packed[:, 1:4], packed[:, 4:7], packed[:, 7]
         weights = composite_weights(sigma, delta, ray_index)
         colour, opacity, depth = composite_rays(weights, rgb, t, ray_index, num_rays, background)
         per_person = person_opacity(weights, ray_index, person, num_rays, len(avatars))

@@ -18,7 +18,7 @@ import torch
 from tqdm.auto import tqdm
 
 from avatarpose_core.avatar import losses
-from avatarpose_core.avatar.deformer import SkinnedBody
+from avatarpose_core.avatar.deformer import SkinnedBody, canonical_vertices
 from avatarpose_core.avatar.encoding import HashGridConfig
 from avatarpose_core.avatar.errors import AvatarError
 from avatarpose_core.avatar.field import FieldConfig
@@ -26,6 +26,7 @@ from avatarpose_core.avatar.occupancy import OccupancyConfig
 from avatarpose_core.avatar.person import AvatarConfig, PersonAvatar
 from avatarpose_core.avatar.renderer import LayeredRenderer, RendererConfig
 from avatarpose_core.avatar.sampler import SamplerConfig
+from avatarpose_core.avatar.shape_init import fit_density_to_mesh
 from avatarpose_core.avatar.views import build_views, frame_bodies, sample_box_pixels, sample_patches
 from avatarpose_core.capture import MultiViewFrame
 from avatarpose_core.people import PeopleFrame
@@ -64,6 +65,7 @@ class AvatarTrainerConfig:
     adam_eps: float = 1e-15
     decay_power: float = 1.5
     occupancy_update_every: int = 20
+    density_init_steps: int = 0
     occupancy_warmup: int = 100
     time_limit_s: float | None = None
     seed: int = 0
@@ -82,10 +84,10 @@ PRESETS: dict[str, AvatarTrainerConfig] = {
     # synthetic 256x192 views resolve), 1 cm steps, smaller patches, and more views per step.
     "cpu_fast": AvatarTrainerConfig(
         avatar=AvatarConfig(field=FieldConfig(encoding=HashGridConfig(levels=12, log2_hashmap_size=16)),
-                            occupancy=OccupancyConfig()),
+                            occupancy=OccupancyConfig(resolution=96)),
         renderer=RendererConfig(sampler=SamplerConfig(min_step=0.01, max_samples=128)),
         iterations=600, views_per_step=2, patches_per_person=4, patch_size=12, box_rays=128,
-        occupancy_update_every=25, occupancy_warmup=50, time_limit_s=120.0,
+        occupancy_update_every=25, occupancy_warmup=1, density_init_steps=100, time_limit_s=120.0,
     ),
 }
 
@@ -120,8 +122,22 @@ class AvatarTrainer:
             if tid not in self.avatars:
                 first = next(p for frame in people for p in frame.people if p.track_id == tid)
                 betas = torch.as_tensor(first.betas, dtype=torch.float32)
-                self.avatars[tid] = PersonAvatar.create(self.body_model, betas, self.config.avatar, generator)
+                avatar = PersonAvatar.create(self.body_model, betas, self.config.avatar, generator)
+                self._init_density(avatar, betas)
+                self.avatars[tid] = avatar
         return track_ids
+
+    def _init_density(self, avatar: PersonAvatar, betas: torch.Tensor) -> None:
+        """Shape a fresh field like the canonical body (`shape_init`), if configured and the body has faces."""
+        steps = self.config.density_init_steps
+        faces = getattr(self.body_model, "faces", None)
+        if steps <= 0 or faces is None or len(faces) == 0:
+            return
+        with torch.no_grad():
+            canon = canonical_vertices(self.body_model, betas.reshape(1, -1), self.config.avatar.deformer.hip_angle)[0]
+        accuracy = fit_density_to_mesh(avatar.field, canon, torch.as_tensor(faces), steps, seed=self.config.seed)
+        logger.info("avatar density initialised from the body mesh (%d steps, %.1f%% inside/outside correct)",
+                    steps, 100 * accuracy)
 
     def fit(self, frames: Sequence[MultiViewFrame], people: Sequence[PeopleFrame],
             cameras: Sequence[str] | None = None, progress: bool = True,
@@ -140,18 +156,20 @@ class AvatarTrainer:
             raise AvatarError(f"avatar fit: {len(frames)} frames but {len(people)} people frames")
         cfg = self.config
         gen = torch.Generator().manual_seed(cfg.seed)
+        setup_start = time.perf_counter()
         track_ids = self._ensure_avatars(people, gen)
         avatars = [self.avatars[t] for t in track_ids]
         bodies = frame_bodies(self.body_model, people, track_ids, cfg.avatar.deformer.hip_angle)
         views = build_views(frames, cameras)
         for p, avatar in enumerate(avatars):
-            avatar.init_occupancy([frame[p] for frame in bodies])
+            avatar.init_occupancy([frame[p] for frame in bodies], per_frame=True)
         params = [q for a in avatars for q in a.field.parameters()]
-        optimizer = torch.optim.Adam(params, lr=cfg.lr, betas=cfg.adam_betas, eps=cfg.adam_eps)
+        optimizer = torch.optim.Adam(params, lr=cfg.lr, betas=cfg.adam_betas, eps=cfg.adam_eps,
+                                     fused=params[0].device.type in ("cpu", "cuda"))
         schedule = torch.optim.lr_scheduler.LambdaLR(
             optimizer, lambda k: polynomial_decay(k, cfg.iterations, cfg.decay_power))
         background = torch.tensor(cfg.renderer.background)
-        elapsed, step, terms = 0.0, 0, {}
+        elapsed, step, terms = time.perf_counter() - setup_start, 0, {}  # set-up counts as training time
         bar = tqdm(total=cfg.iterations, disable=not progress, desc="avatars", leave=False)
         for step in range(1, cfg.iterations + 1):
             start = time.perf_counter()
@@ -160,7 +178,7 @@ class AvatarTrainer:
             total.backward()
             optimizer.step()
             schedule.step()
-            if step >= cfg.occupancy_warmup and step % cfg.occupancy_update_every == 0:
+            if step == cfg.occupancy_warmup or (step > cfg.occupancy_warmup and step % cfg.occupancy_update_every == 0):
                 for p, avatar in enumerate(avatars):
                     avatar.update_occupancy([frame[p] for frame in bodies], gen)
             elapsed += time.perf_counter() - start

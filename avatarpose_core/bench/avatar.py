@@ -1,0 +1,134 @@
+"""Avatar learning on a synthetic capture with ground-truth poses: held-out view quality versus wall time.
+
+    python -m avatarpose_core.bench.avatar [--budget 120] [--preset cpu_fast] [--threads N] [--out out]
+
+Makes a 2-person capture of a real handshake (CMU mocap 18_01/19_01 from ../shared/data; 5 cameras, 8 frames, 256x192, exact masks), trains one avatar per person on
+cam0..cam3 with the ground-truth poses for `--budget` seconds of training wall time, and scores the
+held-out cam4 along the way: PSNR inside the people's bounding box against the masked ground truth and
+the IoU of rendered opacity > 0.5 with the union mask. Then times full-image rendering of the two
+people with and without occupancy-grid skipping (the baseline, same run), saves the rendered held-out
+view next to its ground truth as a PNG, and prints JSON on the last line. Target on 2 cores: >= 25 dB
+within 120 s of training.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from avatarpose_core.avatar.evaluation import masked_target, render_camera, score_view
+from avatarpose_core.avatar.renderer import LayeredRenderer
+from avatarpose_core.avatar.trainer import AvatarTrainer, AvatarTrainerConfig
+from avatarpose_core.avatar.views import frame_bodies
+from avatarpose_core.body import load_body_model
+from avatarpose_core.synth.scene import SceneConfig, make_scene
+
+TRAIN_CAMERAS = ("cam0", "cam1", "cam2", "cam3")
+#: Real two-person motion capture (CMU subjects 18/19, a handshake), centred on the closest contact.
+MOTION = ("cmu_interaction/18_01.bvh", "cmu_interaction/19_01.bvh")
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+HELD_OUT = "cam4"
+
+
+def write_png(path: Path, rgb: np.ndarray) -> None:
+    """Write an RGB float image in [0, 1] atomically (temporary file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = cv2.imencode(".png", (np.clip(rgb, 0, 1) * 255).round().astype(np.uint8)[..., ::-1])[1]
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png.tmp")
+    with os.fdopen(fd, "wb") as f:
+        f.write(data.tobytes())
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget", type=float, default=120.0, help="training wall seconds")
+    parser.add_argument("--preset", default="cpu_fast")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--checkpoints", default="15,30,60,90,120", help="training seconds to score at")
+    parser.add_argument("--out", default="out", help="folder of the PNG")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+
+    t0 = time.perf_counter()
+    motion = tuple(str(DATA / m) for m in MOTION)
+    if not all(Path(m).is_file() for m in motion):
+        raise SystemExit(f"avatar bench: motion files {motion} not found (../shared/data beside the repository)")
+    capture = make_scene(SceneConfig(people=2, cameras=5, frames=8, width=256, height=192, mask_errors=False,
+                                     motion=motion, seed=args.seed))
+    scene_s = time.perf_counter() - t0
+    body_model = load_body_model()
+    config = AvatarTrainerConfig.preset(args.preset, time_limit_s=args.budget, seed=args.seed)
+    trainer = AvatarTrainer(body_model, config)
+    ids = sorted({p.track_id for p in capture.ground_truth[0].people})
+    bodies0 = frame_bodies(body_model, capture.ground_truth[:1], ids, config.avatar.deformer.hip_angle)[0]
+    held = capture.frames[0][HELD_OUT]
+    background = config.renderer.background
+    checkpoints = sorted(float(c) for c in args.checkpoints.split(",") if float(c) <= args.budget)
+    curve: list[dict] = []
+
+    def score(step: int, seconds: float) -> None:
+        if not checkpoints or seconds < checkpoints[0]:
+            return
+        while checkpoints and seconds >= checkpoints[0]:
+            checkpoints.pop(0)
+        rgb, alpha = render_camera(trainer.renderer, held.camera, [trainer.avatars[i] for i in ids], bodies0)
+        s = score_view(rgb, alpha, held.image, held.mask, background)
+        curve.append({"train_s": round(seconds, 1), "step": step, "psnr_db": round(s.psnr, 2),
+                      "iou": round(s.iou, 3)})
+        print(f"  {seconds:6.1f} s  step {step:5d}  held-out PSNR {s.psnr:5.2f} dB  IoU {s.iou:.3f}", flush=True)
+
+    stats = trainer.fit(capture.frames, capture.ground_truth, cameras=list(TRAIN_CAMERAS), callback=score)
+    avatars = [trainer.avatars[i] for i in ids]
+
+    # Final scores on every frame of the held-out camera; render time with and without skipping.
+    all_bodies = frame_bodies(body_model, capture.ground_truth, ids, config.avatar.deformer.hip_angle)
+    scores, times = [], []
+    for f, frame in enumerate(capture.frames):
+        start = time.perf_counter()
+        rgb, alpha = render_camera(trainer.renderer, frame[HELD_OUT].camera, avatars, all_bodies[f])
+        times.append(time.perf_counter() - start)
+        scores.append(score_view(rgb, alpha, frame[HELD_OUT].image, frame[HELD_OUT].mask, background))
+        if f == 0:
+            panel = np.concatenate([rgb, masked_target(held.image, held.mask, background)], 1)
+    no_skip = LayeredRenderer(replace(config.renderer, skip_empty=False))
+    start = time.perf_counter()
+    render_camera(no_skip, held.camera, avatars, all_bodies[0])
+    no_skip_s = time.perf_counter() - start
+    png = Path(args.out) / "avatar_heldout.png"
+    write_png(png, panel)
+    psnr = float(np.mean([s.psnr for s in scores]))
+    iou = float(np.mean([s.iou for s in scores]))
+    render_s = float(np.median(times))
+    print(f"avatar bench: {stats.steps} steps in {stats.seconds:.1f} s training "
+          f"({torch.get_num_threads()} threads); held-out {HELD_OUT} over {len(scores)} frames: "
+          f"PSNR {psnr:.2f} dB (in the people's box), mask IoU {iou:.3f}")
+    print(f"render 256x192, 2 people: {render_s:.2f} s/image with occupancy skipping, {no_skip_s:.2f} s "
+          f"without (x{no_skip_s / render_s:.2f})")
+    print(f"held-out render | ground truth: {png.resolve()}")
+    result = {
+        "bench": "avatar", "preset": args.preset, "threads": torch.get_num_threads(),
+        "scene_s": round(scene_s, 1), "train_s": round(stats.seconds, 1), "steps": stats.steps,
+        "psnr_db": round(psnr, 2), "iou": round(iou, 3), "render_s_per_image": round(render_s, 3),
+        "render_s_no_skip": round(no_skip_s, 3), "skip_speedup": round(no_skip_s / render_s, 2),
+        "curve": curve, "target_psnr_db": 25.0, "target_met": bool(psnr >= 25.0 and stats.seconds <= 120.5),
+        "png": str(png),
+    }
+    print(json.dumps(result))
+    return result
+
+
+if __name__ == "__main__":
+    main()
