@@ -1,8 +1,9 @@
 """Multi-person 3D pose metrics: MPJPE, PCP3D (Shelf protocol and per-limb), AP@K, recall, PCK.
 
 Everything is in the units of the inputs (the defaults assume millimetres, as every published table does).
-Joints that are NaN in the ground truth are absent and ignored; a NaN prediction for a present joint counts
-as an infinitely wrong joint. Two matching rules exist because the field uses two:
+Joints that are NaN in the ground truth are absent and ignored. A NaN prediction of a present joint is left
+out of MPJPE (matching and reported) but counts as wrong in PCP and PCK. Two matching rules exist because
+the field uses two:
 
 - `match_people`: one-to-one Hungarian matching on MPJPE (scipy `linear_sum_assignment`), a pair kept only
   under `threshold`. Used by `evaluate_frames` for MPJPE, per-limb PCP, PCK and the breakdowns.
@@ -13,6 +14,7 @@ as an infinitely wrong joint. Two matching rules exist because the field uses tw
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -54,17 +56,23 @@ def joint_errors(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return np.where(gt_absent, np.nan, np.where(np.isfinite(d), d, np.inf))
 
 
-def mpjpe_matrix(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
-    """(P, G) mean per-joint error over the joints present in each GT (inf if a present joint is missing)."""
+def mpjpe_matrix(pred: np.ndarray, gt: np.ndarray, min_predicted: float = 0.5) -> np.ndarray:
+    """(P, G) mean per-joint error over the joints present in the GT and predicted.
+
+    A prediction that gives fewer than `min_predicted` of a GT person's present joints is infinitely far
+    from it (so incomplete skeletons still match, but a stray limb does not).
+    """
     pred, gt = _check_people(pred, "pred"), _check_people(gt, "gt")
     if pred.shape[1] != gt.shape[1]:
         raise MetricsError(f"pred has {pred.shape[1]} joints, gt has {gt.shape[1]}")
     if len(pred) == 0 or len(gt) == 0:
         return np.zeros((len(pred), len(gt)))
     err = joint_errors(pred, gt)
-    with np.errstate(invalid="ignore"):
-        present = np.isfinite(gt).all(-1).sum(-1)[None]
-        return np.where(present > 0, np.nansum(err, axis=-1) / np.maximum(present, 1), np.inf)
+    both = np.isfinite(err)
+    n_both = both.sum(-1)
+    n_gt = np.isfinite(gt).all(-1).sum(-1)[None]
+    mean = np.where(both, err, 0.0).sum(-1) / np.maximum(n_both, 1)
+    return np.where((n_both > 0) & (n_both >= min_predicted * n_gt), mean, np.inf)
 
 
 def match_people(pred: np.ndarray, gt: np.ndarray, threshold: float = 500.0
@@ -294,7 +302,8 @@ def evaluate_frames(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], bone
             hits = limb_correct(pred[pi], gt[gi], bones, pcp_alpha, inclusive=False)
             limb_hits.append(hits)
             for k, g in enumerate(gi):
-                person_err.setdefault(ids[g], []).append(float(np.nanmean(np.where(np.isfinite(e[k]), e[k], np.nan))))
+                seen = np.isfinite(e[k])
+                person_err.setdefault(ids[g], []).append(float(e[k][seen].mean()) if seen.any() else np.nan)
                 person_pcp[ids[g]].append(hits[k])
         unmatched = np.setdiff1d(np.arange(len(gt)), gi)
         if len(unmatched):
@@ -305,7 +314,8 @@ def evaluate_frames(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], bone
                 person_pcp[ids[g]].append(miss[k])
     E = np.vstack(errs) if errs else np.zeros((0, n_joints))
     H = np.vstack(limb_hits) if limb_hits else np.zeros((0, n_limbs))
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)        # joints or limbs never matched: NaN
         finite = np.where(np.isfinite(E), E, np.nan)
         per_joint = np.nanmean(finite, axis=0) if len(E) else np.full(E.shape[1], np.nan)
         mpjpe = float(np.nanmean(finite)) if np.isfinite(finite).any() else float("nan")
@@ -316,7 +326,7 @@ def evaluate_frames(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], bone
     ap = {float(k): average_precision(near_err_a, score_a, near_id_a, total_gt, k) for k in ap_thresholds}
     return PoseMetrics(
         mpjpe=mpjpe, per_joint_mpjpe=per_joint,
-        per_person_mpjpe={k: float(np.mean(v)) for k, v in sorted(person_err.items())},
+        per_person_mpjpe={k: float(np.nanmean(v)) for k, v in sorted(person_err.items())},
         pcp=pcp, per_limb_pcp=per_limb,
         per_person_pcp={k: float(np.nanmean(np.vstack(v))) if v else float("nan")
                         for k, v in sorted(person_pcp.items())},

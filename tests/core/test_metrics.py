@@ -27,8 +27,17 @@ def test_mpjpe_matrix_and_absent_joints():
     pred_bad[0, 2] = 1e6
     assert mpjpe_matrix(pred_bad, gt_absent)[0, 0] == pytest.approx(30.0)
     pred_missing = pred.copy()
-    pred_missing[0, 0] = np.nan                   # missing prediction of a present joint: infinitely wrong
+    pred_missing[0, 0] = np.nan                   # a missing predicted joint is left out of MPJPE ...
+    assert mpjpe_matrix(pred_missing, gt)[0, 0] == pytest.approx(30.0)
+    pred_missing[0, 1] = np.nan                   # ... unless most of the person is missing
     assert np.isinf(mpjpe_matrix(pred_missing, gt)[0, 0])
+    m = evaluate_frames([pred_missing[:, :]], [gt], BONES, pck_threshold=40.0)
+    assert m.matched == 0 and m.pcp == 0.0
+    one_missing = pred.copy()
+    one_missing[0, 2] = np.nan
+    m = evaluate_frames([one_missing], [gt], BONES, pck_threshold=40.0)
+    assert m.matched == 1 and m.mpjpe == pytest.approx(30.0)
+    assert m.pck == pytest.approx(2 / 3) and m.pcp == pytest.approx(0.5)   # the limb to the missing joint fails
     with pytest.raises(MetricsError, match="joints"):
         mpjpe_matrix(np.zeros((1, 4, 3)), gt)
 
