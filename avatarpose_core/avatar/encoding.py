@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import torch
 
+from .errors import AvatarError
 from .hash_kernels import GridLayout, make_grid_layout
 from .hash_kernels_cpp import cpp_extension_available, encode_cpp
 from .hash_kernels_torch import encode_naive, encode_torch
@@ -51,19 +52,19 @@ class HashGridConfig:
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
-            raise ValueError(f"HashGridConfig.backend must be one of {BACKENDS}, got {self.backend!r}")
+            raise AvatarError(f"HashGridConfig.backend must be one of {BACKENDS}, got {self.backend!r}")
         if not 1 <= self.levels <= 64:
-            raise ValueError(f"HashGridConfig.levels must be in [1, 64], got {self.levels}")
+            raise AvatarError(f"HashGridConfig.levels must be in [1, 64], got {self.levels}")
         if not 1 <= self.features_per_level <= 64:
-            raise ValueError(f"HashGridConfig.features_per_level must be in [1, 64], got {self.features_per_level}")
+            raise AvatarError(f"HashGridConfig.features_per_level must be in [1, 64], got {self.features_per_level}")
         if not 4 <= self.log2_hashmap_size <= 24:
-            raise ValueError(f"HashGridConfig.log2_hashmap_size must be in [4, 24], got {self.log2_hashmap_size}")
+            raise AvatarError(f"HashGridConfig.log2_hashmap_size must be in [4, 24], got {self.log2_hashmap_size}")
         if self.base_resolution < 1:
-            raise ValueError(f"HashGridConfig.base_resolution must be >= 1, got {self.base_resolution}")
+            raise AvatarError(f"HashGridConfig.base_resolution must be >= 1, got {self.base_resolution}")
         if not self.per_level_scale >= 1.0:
-            raise ValueError(f"HashGridConfig.per_level_scale must be >= 1, got {self.per_level_scale}")
+            raise AvatarError(f"HashGridConfig.per_level_scale must be >= 1, got {self.per_level_scale}")
         if not self.init_scale >= 0.0:
-            raise ValueError(f"HashGridConfig.init_scale must be >= 0, got {self.init_scale}")
+            raise AvatarError(f"HashGridConfig.init_scale must be >= 0, got {self.init_scale}")
 
     @classmethod
     def release(cls, **overrides) -> HashGridConfig:
@@ -110,7 +111,7 @@ class HashGridEncoding(torch.nn.Module):
         cpu_float = device.type == "cpu" and self.table.dtype in (torch.float32, torch.float64)
         if backend == "cpp":
             if not cpu_float:
-                raise ValueError(f"HashGridConfig.backend='cpp' runs on CPU float32/float64 tensors only, "
+                raise AvatarError(f"HashGridConfig.backend='cpp' runs on CPU float32/float64 tensors only, "
                                  f"got {self.table.dtype} on {device}")
             return "cpp"
         if cpu_float and cpp_extension_available():
@@ -126,12 +127,12 @@ class HashGridEncoding(torch.nn.Module):
             (..., levels * features_per_level) features in the table's dtype.
         """
         if x.shape[-1:] != (3,):
-            raise ValueError(f"HashGridEncoding expects points of shape (..., 3), got {tuple(x.shape)}")
+            raise AvatarError(f"HashGridEncoding expects points of shape (..., 3), got {tuple(x.shape)}")
         if x.device != self.table.device:
-            raise ValueError(f"HashGridEncoding: points on {x.device}, table on {self.table.device}")
+            raise AvatarError(f"HashGridEncoding: points on {x.device}, table on {self.table.device}")
         flat = x.reshape(-1, 3).to(self.table.dtype)
         if torch.isnan(flat).any():
-            raise ValueError(f"HashGridEncoding: {int(torch.isnan(flat).any(dim=1).sum())} of {flat.shape[0]} "
+            raise AvatarError(f"HashGridEncoding: {int(torch.isnan(flat).any(dim=1).sum())} of {flat.shape[0]} "
                              "points are NaN")
         backend = self.backend_for(flat.device)
         if backend == "naive":

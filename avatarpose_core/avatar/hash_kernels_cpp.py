@@ -1,13 +1,13 @@
 """The fused C++ (OpenMP) hash-grid kernels for CPU tensors, built once per machine at first use.
 
-``csrc/hashgrid_cpu.cpp`` has a plain C ABI and includes no torch headers, so the build is about a
-second rather than the ~40 s of a ``torch/extension.h`` module; ``torch.utils.cpp_extension.load`` still
-drives it (ninja, per-source/flag versioning, a lock against concurrent builds) with
-``-O3 -march=native -fopenmp``, and ctypes calls it (releasing the GIL). The library goes to
-``$TORCH_EXTENSIONS_DIR`` (default ``~/.cache/avatarpose/torch_extensions``), in a folder keyed by the
-CPU's instruction set and the torch version, since ``-march=native`` code must not run on another CPU.
-If it cannot be built (no compiler, no ninja) a warning is logged once and ``"auto"`` uses the torch
-backend.
+``csrc/hashgrid_cpu.cpp`` has a plain C ABI and includes no torch headers, so it is compiled directly
+(``$CXX``, else ``c++``, with ``-O3 -march=native -fopenmp``) and called through ctypes, which releases
+the GIL. Not ``torch.utils.cpp_extension.load``: that needs ninja, which a fresh machine lacks, and none
+of its torch flags or headers apply to this source. The library goes to ``$TORCH_EXTENSIONS_DIR``
+(default ``~/.cache/avatarpose/torch_extensions``) under a name keyed by the source, flags, compiler,
+CPU instruction set and torch version (``-march=native`` code must not run on another CPU); it is written
+to a temporary file and renamed, so concurrent first uses (pytest workers) cannot see half a library.
+If it cannot be built, a warning is logged once and the ``auto`` backend uses the torch backend.
 """
 from __future__ import annotations
 
@@ -17,24 +17,34 @@ import hashlib
 import logging
 import os
 import platform
+import shutil
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
 import torch
 
+from .errors import AvatarError
 from .hash_kernels import GridLayout
 
 logger = logging.getLogger(__name__)
 
 SOURCE = Path(__file__).resolve().parent / "csrc" / "hashgrid_cpu.cpp"
-EXTENSION_NAME = "avatarpose_hashgrid_cpu"
-CFLAGS = ["-O3", "-march=native", "-fopenmp"]
+CFLAGS = ("-O3", "-march=native", "-fopenmp", "-shared", "-fPIC", "-std=c++17")
 _DTYPE_CODES = {torch.float32: 0, torch.float64: 1}
 _P, _I64, _INT = ctypes.c_void_p, ctypes.c_int64, ctypes.c_int
 
 
-def extension_dir() -> Path:
-    """Build folder of the extension for this machine (CPU flags and torch version in its name)."""
+def _compiler() -> str:
+    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
+    if not compiler:
+        raise FileNotFoundError("no C++ compiler ($CXX, c++ or g++) on PATH")
+    return compiler
+
+
+def library_path(compiler: str) -> Path:
+    """Where the kernels built by ``compiler`` for this machine live (the name keys everything they depend on)."""
     root = Path(os.environ.get("TORCH_EXTENSIONS_DIR") or Path.home() / ".cache" / "avatarpose" / "torch_extensions")
     cpu_flags = ""
     try:
@@ -42,38 +52,46 @@ def extension_dir() -> Path:
             cpu_flags = next((line for line in f if line.startswith(("flags", "Features"))), "")
     except OSError:
         pass
-    key = hashlib.sha1(f"{platform.machine()}|{cpu_flags}|{torch.__version__}".encode()).hexdigest()[:12]
-    return root / f"{EXTENSION_NAME}_{key}"
+    version = subprocess.run([compiler, "--version"], capture_output=True, text=True, check=True).stdout
+    key = hashlib.sha1(b"|".join([SOURCE.read_bytes(), " ".join(CFLAGS).encode(), version.encode(),
+                                  platform.machine().encode(), cpu_flags.encode(), torch.__version__.encode()]))
+    return root / "avatarpose_hashgrid" / f"hashgrid_cpu_{key.hexdigest()[:16]}.so"
+
+
+def _build(compiler: str, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so.tmp")
+    os.close(fd)
+    try:
+        done = subprocess.run([compiler, *CFLAGS, str(SOURCE), "-o", tmp], capture_output=True, text=True)
+        if done.returncode != 0:
+            raise OSError(f"{compiler} failed on {SOURCE}: {done.stderr.strip()[-2000:]}")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 @functools.lru_cache(maxsize=1)
 def load_library() -> ctypes.CDLL | None:
     """Build (first use on this machine) and load the kernels; None, with a warning, if that fails."""
-    from torch.utils import cpp_extension
-
-    build_dir = extension_dir()
     start = time.perf_counter()
     try:
-        build_dir.mkdir(parents=True, exist_ok=True)
-        path = cpp_extension.load(
-            name=EXTENSION_NAME,
-            sources=[str(SOURCE)],
-            extra_cflags=CFLAGS,
-            extra_ldflags=["-fopenmp"],
-            build_directory=str(build_dir),
-            is_python_module=False,
-            verbose=False,
-        )
+        compiler = _compiler()
+        path = library_path(compiler)
+        built = not path.exists()
+        if built:
+            logger.info("building the hash-grid C++ kernels (once per machine) into %s", path)
+            _build(compiler, path)
         lib = ctypes.CDLL(str(path))
-    except Exception as exc:  # noqa: BLE001 - any build or load failure means: use the torch backend
-        logger.warning("hash-grid C++ kernels unavailable (%s: %s); falling back to the torch backend",
-                       type(exc).__name__, exc)
+    except (OSError, subprocess.SubprocessError) as exc:
+        logger.warning("hash-grid C++ kernels unavailable (%s); falling back to the torch backend", exc)
         return None
     lib.avatarpose_hashgrid_forward.argtypes = [_INT, _P, _P, _P, _I64, _I64, _P, _P, _P, _I64, _I64, _INT]
     lib.avatarpose_hashgrid_backward.argtypes = [_INT, _P, _P, _P, _P, _P, _I64, _I64, _I64, _P, _P, _P, _I64, _I64, _INT]
     lib.avatarpose_hashgrid_forward.restype = _INT
     lib.avatarpose_hashgrid_backward.restype = _INT
-    logger.info("hash-grid C++ kernels ready in %.1f s (%s)", time.perf_counter() - start, path)
+    logger.info("hash-grid C++ kernels %s in %.1f s (%s)", "built" if built else "loaded", time.perf_counter() - start, path)
     return lib
 
 
@@ -142,13 +160,13 @@ def encode_cpp(x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> torc
     Returns:
         (N, L * F) features.
     Raises:
-        ValueError: on non-CPU tensors, an unsupported dtype, or when the kernels could not be built.
+        AvatarError: on non-CPU tensors, an unsupported dtype, or when the kernels could not be built.
     """
     if x.device.type != "cpu" or table.device.type != "cpu":
-        raise ValueError(f"hash-grid cpp backend takes CPU tensors, got {x.device} and {table.device}")
+        raise AvatarError(f"hash-grid cpp backend takes CPU tensors, got {x.device} and {table.device}")
     if table.dtype not in _DTYPE_CODES or x.dtype != table.dtype:
-        raise ValueError(f"hash-grid cpp backend takes float32 or float64 points and table of one dtype, "
+        raise AvatarError(f"hash-grid cpp backend takes float32 or float64 points and table of one dtype, "
                          f"got {x.dtype} and {table.dtype}")
     if load_library() is None:
-        raise ValueError("hash-grid cpp backend: the C++ kernels could not be built (see the warning above)")
+        raise AvatarError("hash-grid cpp backend: the C++ kernels could not be built (see the warning above)")
     return _CppHashGrid.apply(x, table, layout)

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <type_traits>
 #include <vector>
 
 #ifndef HASHGRID_BLOCK
@@ -58,8 +59,7 @@ inline T corner_weight(const T w1[3][2], int k) {
   return w1[0][k & 1] * w1[1][(k >> 1) & 1] * w1[2][(k >> 2) & 1];
 }
 
-// FT > 0 fixes the feature count at compile time (only F = 2, the common case, is specialised: each
-// specialisation costs build time); FT == 0 reads it at run time.
+// FT > 0 fixes the feature count at compile time (unrolled, vectorised); FT == 0 reads it at run time.
 // out[i * out_stride + f] = interpolated features of sample i on one level, for i in [begin, end).
 template <typename T, int FT, bool HASHED>
 void level_forward(const T* __restrict x, const T* __restrict lt, T* __restrict out, int64_t begin, int64_t end,
@@ -84,10 +84,14 @@ void level_forward(const T* __restrict x, const T* __restrict lt, T* __restrict 
   }
 }
 
-// gx[i - begin][d] += d(sum_f go[i, f] * out[i, f]) / dx_d on one level (before the clamp mask).
-template <typename T, int FT, bool HASHED>
-void level_grad_x(const T* __restrict x, const T* __restrict lt, const T* __restrict go, T (*__restrict gx)[3],
-                  int64_t begin, int64_t end, int64_t go_stride, int64_t res, uint32_t mask, int64_t f_runtime) {
+// Backward of one level. A vectorisable first loop finds every sample's corner rows and weights (kept in
+// `rows`, `weights`) and, if WANT_X, adds d(sum_f go[i, f] * out[i, f]) / dx to gx[i - begin] (before the
+// clamp mask); a scalar second loop adds the weighted output gradient into the level's table gradient `lg`
+// (if WANT_TABLE): rows may repeat, so that part cannot be vectorised.
+template <typename T, int FT, bool HASHED, bool WANT_TABLE, bool WANT_X>
+void level_backward(const T* __restrict x, const T* __restrict lt, const T* __restrict go, T* __restrict lg,
+                    T (*__restrict gx)[3], int64_t begin, int64_t end, int64_t go_stride, int64_t res, uint32_t mask,
+                    int64_t f_runtime, uint32_t (*__restrict rows)[8], T (*__restrict weights)[8]) {
   const int64_t F = FT > 0 ? FT : f_runtime;
   const T r = T(res);
   const int32_t cmax = static_cast<int32_t>(res - 1);
@@ -101,39 +105,26 @@ void level_grad_x(const T* __restrict x, const T* __restrict lt, const T* __rest
     for (int k = 0; k < 8; ++k) {
       const int b0 = k & 1, b1 = (k >> 1) & 1, b2 = (k >> 2) & 1;
       const uint32_t row = corner_row<HASHED>(c, k, stride, mask);
-      T s = T(0);
-      for (int64_t f = 0; f < F; ++f) s += lt[row * F + f] * go[i * go_stride + f];
-      // d w / d f_d = (+1 or -1) * product of the other two axis factors.
-      g0 += (b0 ? s : -s) * (w1[1][b1] * w1[2][b2]);
-      g1 += (b1 ? s : -s) * (w1[2][b2] * w1[0][b0]);
-      g2 += (b2 ? s : -s) * (w1[0][b0] * w1[1][b1]);
+      if (WANT_TABLE) {
+        rows[i - begin][k] = row;
+        weights[i - begin][k] = corner_weight(w1, k);
+      }
+      if (WANT_X) {
+        T s = T(0);
+        for (int64_t f = 0; f < F; ++f) s += lt[row * F + f] * go[i * go_stride + f];
+        // d w / d f_d = (+1 or -1) * product of the other two axis factors.
+        g0 += (b0 ? s : -s) * (w1[1][b1] * w1[2][b2]);
+        g1 += (b1 ? s : -s) * (w1[2][b2] * w1[0][b0]);
+        g2 += (b2 ? s : -s) * (w1[0][b0] * w1[1][b1]);
+      }
     }
-    gx[i - begin][0] += g0 * r;
-    gx[i - begin][1] += g1 * r;
-    gx[i - begin][2] += g2 * r;
-  }
-}
-
-// Scatter the gradient of one level into its table gradient `lg`: corner rows and weights are computed in
-// a vectorisable loop, then added in a scalar one (rows may repeat, so that part cannot be vectorised).
-template <typename T, int FT, bool HASHED>
-void level_grad_table(const T* __restrict x, const T* __restrict go, T* __restrict lg, int64_t begin, int64_t end,
-                      int64_t go_stride, int64_t res, uint32_t mask, int64_t f_runtime, uint32_t (*__restrict rows)[8],
-                      T (*__restrict weights)[8]) {
-  const int64_t F = FT > 0 ? FT : f_runtime;
-  const T r = T(res);
-  const int32_t cmax = static_cast<int32_t>(res - 1);
-  const uint32_t stride = static_cast<uint32_t>(res + 1);
-  for (int64_t i = begin; i < end; ++i) {
-    uint32_t c[3];
-    T w1[3][2];
-    locate(x + 3 * i, r, cmax, c, w1);
-#pragma GCC unroll 8
-    for (int k = 0; k < 8; ++k) {
-      rows[i - begin][k] = corner_row<HASHED>(c, k, stride, mask);
-      weights[i - begin][k] = corner_weight(w1, k);
+    if (WANT_X) {
+      gx[i - begin][0] += g0 * r;
+      gx[i - begin][1] += g1 * r;
+      gx[i - begin][2] += g2 * r;
     }
   }
+  if (!WANT_TABLE) return;
   for (int64_t i = begin; i < end; ++i) {
     const T* g = go + i * go_stride;
     for (int k = 0; k < 8; ++k) {
@@ -188,7 +179,8 @@ void backward_impl(const T* x, const T* table, const T* grad_out, T* grad_table,
     std::vector<T> weights_block(kBlock * 8);      // may be small)
     std::vector<T> gx_block(kBlock * 3);
     auto rows = reinterpret_cast<uint32_t(*)[8]>(rows_block.data());
-    auto weights = reinterpret_cast<T(*)[8]>(weights_block.data());
+    auto w = reinterpret_cast<T(*)[8]>(weights_block.data());
+    const uint32_t mask = g.hash_mask;
     auto gx = reinterpret_cast<T(*)[3]>(gx_block.data());
     T* my_grad = grad_table;
     if (grad_table != nullptr && t > 0) {
@@ -202,15 +194,18 @@ void backward_impl(const T* x, const T* table, const T* grad_out, T* grad_table,
       for (int64_t l = 0; l < g.levels; ++l) {
         const int64_t res = g.res[l];
         const T* go = grad_out + l * F;
-        if (grad_table != nullptr) {
-          T* lg = my_grad + g.offsets[l] * F;
-          if (g.hashed[l]) level_grad_table<T, FT, true>(x, go, lg, begin, end, go_stride, res, g.hash_mask, F, rows, weights);
-          else level_grad_table<T, FT, false>(x, go, lg, begin, end, go_stride, res, g.hash_mask, F, rows, weights);
-        }
-        if (grad_x != nullptr) {
-          const T* lt = table + g.offsets[l] * F;
-          if (g.hashed[l]) level_grad_x<T, FT, true>(x, lt, go, gx, begin, end, go_stride, res, g.hash_mask, F);
-          else level_grad_x<T, FT, false>(x, lt, go, gx, begin, end, go_stride, res, g.hash_mask, F);
+        const T* lt = table + g.offsets[l] * F;
+        T* lg = grad_table != nullptr ? my_grad + g.offsets[l] * F : nullptr;
+        const bool hashed = g.hashed[l] != 0;
+        if (lg != nullptr && grad_x != nullptr) {
+          if (hashed) level_backward<T, FT, true, true, true>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
+          else level_backward<T, FT, false, true, true>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
+        } else if (lg != nullptr) {
+          if (hashed) level_backward<T, FT, true, true, false>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
+          else level_backward<T, FT, false, true, false>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
+        } else {
+          if (hashed) level_backward<T, FT, true, false, true>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
+          else level_backward<T, FT, false, false, true>(x, lt, go, lg, gx, begin, end, go_stride, res, mask, F, rows, w);
         }
       }
       if (grad_x != nullptr) {
@@ -238,10 +233,9 @@ void forward_dispatch(const void* x, const void* table, void* out, int64_t n, in
   auto xs = static_cast<const T*>(x);
   auto ts = static_cast<const T*>(table);
   auto os = static_cast<T*>(out);
-  switch (F) {
-    case 2: forward_impl<T, 2>(xs, ts, os, n, F, g, th); break;
-    default: forward_impl<T, 0>(xs, ts, os, n, F, g, th); break;
-  }
+  // Only float32 with F = 2 (the training case) is specialised; float64 (tests) takes the generic path.
+  if (std::is_same<T, float>::value && F == 2) forward_impl<T, 2>(xs, ts, os, n, F, g, th);
+  else forward_impl<T, 0>(xs, ts, os, n, F, g, th);
 }
 
 template <typename T>
@@ -252,10 +246,8 @@ void backward_dispatch(const void* x, const void* table, const void* grad_out, v
   auto go = static_cast<const T*>(grad_out);
   auto gt = static_cast<T*>(grad_table);
   auto gx = static_cast<T*>(grad_x);
-  switch (F) {
-    case 2: backward_impl<T, 2>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
-    default: backward_impl<T, 0>(xs, ts, go, gt, gx, n, F, rows, g, th); break;
-  }
+  if (std::is_same<T, float>::value && F == 2) backward_impl<T, 2>(xs, ts, go, gt, gx, n, F, rows, g, th);
+  else backward_impl<T, 0>(xs, ts, go, gt, gx, n, F, rows, g, th);
 }
 
 }  // namespace

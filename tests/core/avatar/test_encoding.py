@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from avatarpose_core.avatar.encoding import HashGridConfig, HashGridEncoding
+from avatarpose_core.avatar.errors import AvatarError
 from avatarpose_core.avatar.hash_kernels import make_grid_layout
 from avatarpose_core.avatar.hash_kernels_cpp import encode_cpp
 from avatarpose_core.avatar.hash_kernels_torch import encode_naive, encode_torch
@@ -136,17 +137,21 @@ def test_module_defaults_and_bad_input():
     enc = HashGridEncoding(HashGridConfig(), generator=torch.Generator().manual_seed(0))
     assert enc.output_dim == 32 and enc.table.dtype == torch.float32
     assert enc.table.abs().max() <= 1e-4 and enc.table.std() > 1e-5
-    with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
+    with pytest.raises(AvatarError, match=r"shape \(\.\.\., 3\)"):
         enc(torch.rand(4, 2))
-    with pytest.raises(ValueError, match="backend"):
+    with pytest.raises(AvatarError, match="2 of 3 points are NaN"):
+        enc(torch.tensor([[0.5, float("nan"), 0.5], [0.1, 0.2, 0.3], [float("nan")] * 3]))
+    with pytest.raises(AvatarError, match="backend"):
         HashGridConfig(backend="triton")
+    with pytest.raises(AvatarError, match="log2_hashmap_size"):
+        HashGridConfig(log2_hashmap_size=25)
 
 
 def test_auto_backend_uses_the_torch_path_off_cpu():
     enc = HashGridEncoding(HashGridConfig(levels=2, log2_hashmap_size=8))
     assert enc.backend_for(torch.device("cuda")) == "torch"
     cpp = HashGridEncoding(HashGridConfig(levels=2, log2_hashmap_size=8, backend="cpp"))
-    with pytest.raises(ValueError, match="CPU float32/float64 tensors only"):
+    with pytest.raises(AvatarError, match="CPU float32/float64 tensors only"):
         cpp.backend_for(torch.device("cuda"))
 
 
@@ -188,3 +193,30 @@ def test_fast_backend_matches_naive_in_float32(backend):
     torch.testing.assert_close(out, ref, rtol=0, atol=2e-6)
     torch.testing.assert_close(grads[1], ref_grads[1], rtol=0, atol=2e-6)
     torch.testing.assert_close(grads[0], ref_grads[0], rtol=1e-4, atol=1e-4)
+
+
+def test_bench_reports_speedup_over_naive():
+    from avatarpose_core.bench.hashgrid import main
+
+    report = main(["--configs", "cpu", "--batch", "4096", "--repeats", "2", "--baseline-batch", "512",
+                   "--baseline-repeats", "1", "--threads", str(torch.get_num_threads())])
+    cpu = report["configs"]["cpu"]
+    assert cpu["backend"] == "cpp" and cpu["levels"] == 12
+    assert cpu["params"] == HashGridEncoding(HashGridConfig.cpu()).table.numel()
+    # The fused kernels are ~100x the naive formulation; 5x leaves room for a busy machine.
+    assert cpu["speedup"] > 5 and cpu["forward_speedup"] > 5 and cpu["x_grad_speedup"] > 5
+
+
+def test_without_a_compiler_auto_falls_back_to_torch_with_a_warning(monkeypatch, caplog):
+    from avatarpose_core.avatar import hash_kernels_cpp
+
+    monkeypatch.setenv("CXX", "/nonexistent/c++")
+    hash_kernels_cpp.load_library.cache_clear()
+    try:
+        enc = HashGridEncoding(HashGridConfig(levels=2, log2_hashmap_size=8))
+        with caplog.at_level("WARNING"):
+            assert enc.backend_for(torch.device("cpu")) == "torch"
+        assert "falling back to the torch backend" in caplog.text
+        assert enc(torch.rand(5, 3)).shape == (5, 4)
+    finally:
+        hash_kernels_cpp.load_library.cache_clear()
