@@ -39,8 +39,12 @@ def skin_points(points: Tensor, weights: Tensor, transforms: Tensor) -> Tensor:
     batch, num_joints = transforms.shape[:2]
     if weights.dim() == 2:
         weights = weights.unsqueeze(0).expand(batch, -1, -1)
-    blended = torch.matmul(weights, transforms.reshape(batch, num_joints, 16)).reshape(batch, -1, 4, 4)
-    return torch.matmul(blended[..., :3, :3], points.unsqueeze(-1)).squeeze(-1) + blended[..., :3, 3]
+    # Blend only the top 3x4 block and apply it elementwise: tiny batched matmuls and slices of big
+    # tensors are what make LBS slow on CPU, in the backward pass most of all.
+    top = transforms[:, :, :3, :].reshape(batch, num_joints, 12)
+    blended = torch.matmul(weights, top).reshape(batch, -1, 3, 4)
+    homogeneous = torch.cat([points, torch.ones_like(points[..., :1])], dim=-1)
+    return (blended * homogeneous.unsqueeze(-2)).sum(-1)
 
 
 def skin_with_transforms(

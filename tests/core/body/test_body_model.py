@@ -31,6 +31,7 @@ def test_open_model_is_smpl_shaped_but_not_smpl_topology(body):
     assert body.parents.tolist() == [-1, *SMPL24_PARENTS[1:]]
     assert torch.allclose(body.lbs_weights.sum(1), torch.ones(body.num_vertices), atol=1e-5)
     assert (body.lbs_weights >= 0).all()
+    assert not list(body.parameters())  # everything posed is an argument: optimisers own the parameters
 
 
 def test_canonical_axes_are_smpl(body):
