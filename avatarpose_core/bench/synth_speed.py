@@ -2,7 +2,8 @@
 
     python -m avatarpose_core.bench.synth_speed [--cameras 4] [--frames 16] [--size 256x192] [--repeats 3]
 
-Times `make_scene` end to end (posing, room, rasterisation, texturing, masks, detector) for 2 people,
+Times `make_scene` end to end (posing, room, rasterisation, texturing, masks, detector) for 2 people
+(the motion itself, BVH retargeting or procedural, is made once and timed apart),
 then rasterises the same posed meshes with the numba kernel and with a vectorised numpy tile rasteriser
 (the alternative measured before choosing numba) in the same run, checks they agree, and prints the
 ratio. JSON on the last line. The budget: 4 cameras x 16 frames x 2 people at 256x192 under 30 s.
@@ -81,7 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.motion:
         kwargs["motion"] = tuple(args.motion)
     config = SceneConfig(**kwargs)
+    t0 = time.perf_counter()
     motion = load_motion(config, model)
+    motion_s = time.perf_counter() - t0  # the motion modules' part, timed apart from rendering
     t0 = time.perf_counter()
     make_scene(SceneConfig(**{**kwargs, "frames": 1, "cameras": 1}), body_model=model, motion=motion)
     warmup = time.perf_counter() - t0  # numba cache load / first compile, body model first call
@@ -124,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "cameras": args.cameras, "frames": args.frames, "people": len(motion.people), "size": [width, height],
         "triangles": int(len(all_f)), "motion": motion.name,
-        "warmup_s": round(warmup, 3), "make_scene_s": round(scene_s, 3),
+        "motion_s": round(motion_s, 3), "warmup_s": round(warmup, 3), "make_scene_s": round(scene_s, 3),
         "make_scene_per_view_ms": round(1000 * scene_s / (args.cameras * args.frames), 2),
         "budget_s": 30.0, "within_budget": scene_s < 30.0,
         "raster_numba_ms_per_view": round(1000 * t_numba / len(projected), 3),
@@ -134,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(f"make_scene: {args.cameras} cameras x {args.frames} frames x {len(motion.people)} people "
           f"({len(all_f)} triangles) at {width}x{height}: {scene_s:.2f} s (best of {args.repeats}; "
-          f"warm-up {warmup:.2f} s); budget 30 s")
+          f"warm-up {warmup:.2f} s); budget 30 s; making the motion {motion.name!r} took {motion_s:.2f} s")
     print(f"rasterise one view: numba {result['raster_numba_ms_per_view']:.2f} ms, vectorised numpy "
           f"{result['raster_numpy_ms_per_view']:.2f} ms ({result['numpy_over_numba']}x); "
           f"coverage agreement {result['coverage_agreement']:.4f}")

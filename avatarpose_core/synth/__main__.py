@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from avatarpose_core.synth.detector import LEVELS
+from avatarpose_core.synth.motion import PROCEDURAL_MOTIONS
 from avatarpose_core.synth.scene import SKELETONS, SceneConfig, SceneError
 
 log = logging.getLogger("avatarpose_core.synth")
@@ -27,14 +28,6 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _procedural_names() -> tuple[str, ...]:
-    try:
-        from avatarpose_core.synth.motion import PROCEDURAL_MOTIONS
-    except ImportError:  # the motion module predates its procedural half
-        return ()
-    return tuple(PROCEDURAL_MOTIONS)
-
-
 def build_parser() -> argparse.ArgumentParser:
     d = SceneConfig()
     p = argparse.ArgumentParser(
@@ -43,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "union masks, detector-like 2D keypoints, calibration and SMPL ground truth.")
     p.add_argument("--motion", nargs="+", default=list(d.motion), metavar="M",
                    help="BVH files, one per person (e.g. CMU 18_01.bvh 19_01.bvh), or one procedural motion name"
-                        f" ({', '.join(_procedural_names())})")
+                        f" ({', '.join(PROCEDURAL_MOTIONS)})")
     p.add_argument("--people", type=int, default=d.people, help="people (procedural motions only)")
     p.add_argument("--cameras", type=int, default=d.cameras, help="cameras on the ring")
     p.add_argument("--frames", type=int, default=d.frames, help="frames to render")
