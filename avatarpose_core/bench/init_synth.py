@@ -3,7 +3,8 @@
 For each scene (`avatarpose_core.synth.scene.make_scene`), the initialiser runs on the simulated detector's
 keypoints three ways: tracking + triangulation only, + SMPL fitted to the 3D joints, + the paper's "SMPL
 fitted to 2D" baseline. Each is scored against the scene's ground-truth keypoints in the detector's joint
-set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP, AP@50, recall, PCK@50 mm.
+set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP (body limbs: the face and toe bones
+are left out), AP@50, recall, PCK@50 mm.
 
     python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,dance_hold,...]
 """
@@ -27,6 +28,16 @@ VARIANTS = {"triangulated": dict(fit_smpl=False), "smpl_fit_3d": dict(fit_smpl=T
             "smpl_fit_2d": dict(fit_smpl=True, refine_2d=True)}
 
 
+#: PCP is scored on the body's limbs; the few-centimetre face and toe bones of BODY_25/COCO would dominate it.
+SMALL_PARTS = ("eye", "ear", "smalltoe", "small_toe", "heel")
+
+
+def pcp_limbs(joint_set: str) -> list[tuple[int, int]]:
+    js = get_joint_set(joint_set)
+    small = [any(p in n.lower() for p in SMALL_PARTS) for n in js.names]
+    return [(a, b) for a, b in js.bones if not small[a] and not small[b]]
+
+
 def score(people_frames, capture) -> dict:
     """Metrics (mm) of one variant's PeopleFrames against the capture's GT keypoints."""
     preds = [pf.joints_array() * 1000.0 if len(pf) else np.zeros((0, len(capture.gt_keypoints[0][0]), 3))
@@ -34,7 +45,7 @@ def score(people_frames, capture) -> dict:
     scores = [np.array([p.confidence for p in pf.people]) for pf in people_frames]
     gts = [g * 1000.0 for g in capture.gt_keypoints]
     js = get_joint_set(capture.skeleton)
-    m = evaluate_frames(preds, gts, js.bones, scores=scores, joint_names=js.names)
+    m = evaluate_frames(preds, gts, pcp_limbs(capture.skeleton), scores=scores, joint_names=js.names)
     return {"mpjpe": round(m.mpjpe, 1), "pcp": round(100 * m.pcp, 2), "ap@50": round(m.ap[50.0], 4),
             "recall": round(m.recall, 4), "pck@50": round(m.pck, 4)}
 
