@@ -3,7 +3,7 @@
 Run it in a separate environment holding anny (never a dependency of avatarpose itself):
 
     python -m venv /tmp/annyenv
-    /tmp/annyenv/bin/pip install torch==2.13.0 anny==0.6.2 smplx==0.1.28 trimesh fast-simplification scipy
+    /tmp/annyenv/bin/pip install torch==2.13.0 anny==0.6.2 smplx==0.1.28 numpy==2.4.6 scipy==1.17.1 trimesh==5.2.5 rtree==1.4.1 fast-simplification==0.2.0
     ANNY_CACHE_DIR=/tmp/annycache /tmp/annyenv/bin/python -m avatarpose_core.body.build_open_model \
         --out avatarpose_core/body/data/open_smpl.npz
 
