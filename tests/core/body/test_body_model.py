@@ -124,3 +124,11 @@ def test_float64_model(body):
     out = body64(*params)
     assert out.vertices.dtype == torch.float64
     assert np.allclose(out.vertices.numpy(), body(*[p.float() for p in params]).vertices.numpy(), atol=1e-4)
+
+
+def test_regressors_are_convex_combinations_of_vertices(body):
+    """Joints and keypoints stay inside the body's local hull whatever the pose: rows >= 0, summing to 1."""
+    for name in ("J_regressor", *(f"regressor_{s}" for s in body.joint_set_names if s != "smpl24")):
+        rows = getattr(body, name)
+        assert (rows >= 0).all(), name
+        assert torch.allclose(rows.sum(1), torch.ones(rows.shape[0]), atol=1e-4), name
