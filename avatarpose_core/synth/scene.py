@@ -214,16 +214,16 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     appearances = sample_appearances(P, rng)
     with torch.no_grad():
         for person, look in zip(people, appearances):
-            dtype = body_model.lbs_weights.dtype
-            args = [torch.tensor(np.array(a[:T]), dtype=dtype) for a in
+            dtype, device = body_model.lbs_weights.dtype, body_model.lbs_weights.device  # CPU or CUDA
+            args = [torch.tensor(np.array(a[:T]), dtype=dtype, device=device) for a in
                     (np.broadcast_to(person.betas, (T, 10)), person.global_orient, person.body_pose, person.transl)]
             out = body_model(*args)
             posed.append(out.vertices.cpu().numpy().astype(np.float64))
             joints.append(out.joints.cpu().numpy().astype(np.float64))
             keypoints.append(body_model.keypoints(out.vertices, out.joints, config.skeleton)
                              .cpu().numpy().astype(np.float64))
-            zero = torch.zeros(1, 3, dtype=dtype)
-            rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype), zero)
+            zero = torch.zeros(1, 3, dtype=dtype, device=device)
+            rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype, device=device), zero)
             rest_v, rest_j = rest.vertices[0].cpu().numpy(), rest.joints[0].cpu().numpy()
             canonical.append(rest_v.astype(np.float64))
             regions.append(face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves))
