@@ -13,6 +13,7 @@ import torch
 
 from avatarpose_core.body import BodyModelError, load_body_model
 from avatarpose_core.body.model_file import OPEN_MODEL_PATH
+from avatarpose_core.body.safe_pickle import load_smpl_pickle
 
 SMPL_V = 6890
 
@@ -67,10 +68,9 @@ def _params(batch=2, seed=0):
             0.3 * torch.randn(batch, 69, generator=g), torch.randn(batch, 3, generator=g))
 
 
-@pytest.mark.parametrize("protocol", [2, 0])  # SMPL files are protocol 2; 0 goes through copy_reg._reconstructor
-def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_arrays, protocol):
+def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_arrays):
     np.savez(tmp_path / "SMPL_NEUTRAL.npz", **smpl_like_arrays)
-    _write_chumpy_pickle(tmp_path / "SMPL_NEUTRAL.pkl", smpl_like_arrays, protocol=protocol)
+    _write_chumpy_pickle(tmp_path / "SMPL_NEUTRAL.pkl", smpl_like_arrays)
     from_npz = load_body_model(tmp_path / "SMPL_NEUTRAL.npz")
     from_pkl = load_body_model(tmp_path / "SMPL_NEUTRAL.pkl")
     assert from_npz.model_id == from_pkl.model_id == "smpl"
@@ -83,6 +83,19 @@ def test_real_smpl_npz_and_chumpy_pkl_load_the_same_model(tmp_path, smpl_like_ar
     open_model = load_body_model()
     expected = open_model.rest_vertices(params[0])[:, :SMPL_V]
     assert torch.allclose(from_pkl.rest_vertices(params[0]), expected, atol=1e-6)
+
+
+def test_protocol0_chumpy_pickle_reads_the_same_arrays(tmp_path):
+    """Old pickles rebuild objects through copy_reg._reconstructor; only the stand-ins may be rebuilt."""
+    rng = np.random.default_rng(1)
+    arrays = {"v_template": rng.standard_normal((5, 3)), "shapedirs": rng.standard_normal((5, 3, 2)),
+              "J_regressor": np.eye(5)[:3], "f": np.array([[0, 1, 2]], np.uint32)}
+    _write_chumpy_pickle(tmp_path / "old.pkl", arrays, protocol=0)
+    loaded = load_smpl_pickle(tmp_path / "old.pkl")
+    for key, value in arrays.items():
+        got = loaded[key].toarray() if scipy.sparse.issparse(loaded[key]) else loaded[key]
+        assert np.array_equal(got, value), key
+    assert loaded["bs_style"] == "lbs"
 
 
 def test_real_smpl_keypoints_use_documented_vertex_ids(tmp_path, smpl_like_arrays):

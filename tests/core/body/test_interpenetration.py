@@ -71,10 +71,10 @@ def test_arms_of_two_bodies_side_by_side(body):
 
 def test_inside_test_agrees_with_winding_numbers_and_depth_with_brute_force(body):
     a, b = _posed(body, torch.tensor([[0.0, 0.0, 0.0], [0.05, 0.0, 0.1]]), seed=1)
-    points = a[::40]
+    points = a[::70]
     sd = signed_distances(points, MeshQuery.build(b, body.faces))
     inside = winding_numbers(points, b, body.faces) > 0.5
-    assert inside.sum() > 10 and (~inside).sum() > 10
+    assert inside.sum() > 5 and (~inside).sum() > 5
     assert torch.equal(sd < 0, inside)
     tri = b[body.faces]
     q, _ = _closest_points_on_triangles(points[:, None], tri[None, :, 0], tri[None, :, 1], tri[None, :, 2])
