@@ -7,9 +7,10 @@ with the same code in the same run. Speed is frames per second of assembly + ass
 tracking + clean-up (file parsing excluded), wall clock and CPU time (this process), with the peer's
 61 frames/s (301 frames in 4.9 s, measured once by whoever ran it, not re-run here) as the reference.
 
-    python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz]
+    python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz] [--smpl-fit]
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
+`--smpl-fit` also scores SMPL fitted to the tracks (windows of 30 frames; BODY_25 keypoints of the fit).
 """
 from __future__ import annotations
 
@@ -68,6 +69,26 @@ def shelf_predictions(seq: TrackedSequence, head_rule: str) -> tuple[np.ndarray,
     return shelf[t, f], f + FIRST_FRAME, seq.track_ids[t]
 
 
+def smpl_fitted(seq: TrackedSequence, window: int = 30) -> TrackedSequence:
+    """The tracks replaced by the BODY_25 keypoints of SMPL fitted to them, window by window."""
+    import torch
+
+    from avatarpose_core.body import load_body_model
+    from avatarpose_core.init.smpl_fit import fit_smpl_to_joints
+    torch.set_num_threads(1)                       # small batches: threads only add overhead here
+    model = load_body_model()
+    joints = np.full_like(seq.joints, np.nan)
+    for start in range(0, seq.joints.shape[1], window):
+        frames = slice(start, start + window)
+        rows = np.nonzero(seq.present[:, frames].any(1))[0]
+        if len(rows) == 0:
+            continue
+        X = seq.joints[rows, frames]
+        fit = fit_smpl_to_joints(model, X, np.isfinite(X).all(-1).astype(np.float64), "body25")
+        joints[rows, frames] = np.where(seq.present[rows, frames][..., None, None], fit.joints, np.nan)
+    return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence)
+
+
 def write_npz(path: Path, **arrays: np.ndarray) -> None:
     """Write atomically: a temporary file in the same folder, renamed when complete."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -86,6 +107,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--head-rule", choices=HEAD_RULES, default="ears")
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--smpl-fit", action="store_true", help="also score SMPL fitted to the tracks")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if not args.data.exists():
@@ -114,6 +136,14 @@ def main(argv: list[str] | None = None) -> dict:
                  " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
     log.info("speed: %.1f frames/s wall (%.2f x the peer's %.0f), %.1f frames/s of CPU time; parsing %.2f s",
              fps, fps / PEER_FPS, PEER_FPS, cpu_fps, parse_s)
+    if args.smpl_fit:
+        t0 = time.perf_counter()
+        fitted = smpl_fitted(seq)
+        fit_s = time.perf_counter() - t0
+        j, f, _ = shelf_predictions(fitted, args.head_rule)
+        smpl = shelf_pcp(group_by_frame(j, f, frames), gt)
+        log.info("SMPL fit  PCP actors 1-3 %s  average %.2f  MPJPE %.1f mm  (%.1f s)",
+                 " / ".join(f"{v:.2f}" for v in smpl.per_actor[:3]), smpl.average, smpl.mpjpe, fit_s)
     if args.out is not None:
         write_npz(args.out, joints=joints, frame=frame, track=track)
         log.info("wrote %s (%d predictions, %d tracks)", args.out, len(joints), len(np.unique(track)))
@@ -122,6 +152,8 @@ def main(argv: list[str] | None = None) -> dict:
               "fps_ratio_to_peer": round(fps / PEER_FPS, 2),
               "cpu_fps": round(cpu_fps, 1), "parse_s": round(parse_s, 2),
               "tracks": int(len(seq.track_ids))}
+    if args.smpl_fit:
+        result["smpl_fit"] = {**smpl.as_dict(), "seconds": round(fit_s, 1)}
     print(json.dumps(result))
     return result
 
