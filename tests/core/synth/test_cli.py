@@ -19,7 +19,7 @@ def test_help_documents_every_option_and_its_default(capsys):
 
 
 def test_cli_writes_folder_and_bag(tmp_path, capsys):
-    rc = main(["--motion", "hug", "--cameras", "2", "--frames", "2", "--size", "64x48", "--seed", "1",
+    rc = main(["--motion", "arm_over_shoulder", "--cameras", "2", "--frames", "2", "--size", "64x48", "--seed", "1",
                "--out", str(tmp_path / "folder"), "--bag", str(tmp_path / "bag")])
     assert rc == 0
     assert (tmp_path / "folder" / "images" / "cam1" / "000001.png").is_file()
@@ -43,7 +43,8 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
 
 def test_speed_bench_prints_json_last(capsys):
     from avatarpose_core.bench.synth_speed import main as bench
-    assert bench(["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1"]) == 0
+    assert bench(["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1",
+                  "--motion", "arm_over_shoulder"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["within_budget"] and result["coverage_agreement"] > 0.99
     assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0
