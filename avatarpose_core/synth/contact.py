@@ -27,7 +27,9 @@ def pseudo_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
         u = tri[:, (k + 1) % 3] - tri[:, k]
         w = tri[:, (k + 2) % 3] - tri[:, k]
         cos = np.sum(u * w, -1) / np.maximum(np.linalg.norm(u, axis=-1) * np.linalg.norm(w, axis=-1), 1e-20)
-        np.add.at(vert_n, faces[:, k], face_n * np.arccos(np.clip(cos, -1, 1))[:, None])
+        weighted = face_n * np.arccos(np.clip(cos, -1, 1))[:, None]
+        for axis in range(3):  # bincount: a scatter-add much faster than np.add.at
+            vert_n[:, axis] += np.bincount(faces[:, k], weighted[:, axis], minlength=len(vertices))
     vert_n /= np.maximum(np.linalg.norm(vert_n, axis=-1, keepdims=True), 1e-20)
     # pair each directed edge (i, j) with its twin (j, i) of the neighbouring face
     F = len(faces)
@@ -147,8 +149,14 @@ class MeshProbe:
 
 def pair_penetration(vertices_a: np.ndarray, vertices_b: np.ndarray, faces: np.ndarray) -> float:
     """Deepest point of either mesh inside the other (metres) for one frame."""
-    depth_ab = MeshProbe(vertices_b, faces).depths(vertices_a).max(initial=0.0)
-    depth_ba = MeshProbe(vertices_a, faces).depths(vertices_b).max(initial=0.0)
+    return probe_penetration(MeshProbe(vertices_a, faces), MeshProbe(vertices_b, faces))
+
+
+def probe_penetration(a: MeshProbe, b: MeshProbe, shift_b: np.ndarray | None = None) -> float:
+    """Deepest point of either prepared mesh inside the other, with mesh b moved by `shift_b` (3,)."""
+    shift = np.zeros(3) if shift_b is None else np.asarray(shift_b, dtype=np.float64)
+    depth_ab = b.depths(a.vertices - shift).max(initial=0.0)
+    depth_ba = a.depths(b.vertices + shift).max(initial=0.0)
     return float(max(depth_ab, depth_ba))
 
 

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from .contact import pair_penetration, separate_people
+from .contact import MeshProbe, pair_penetration, probe_penetration, separate_people
 from .motion_refine import posed_joints
 from .motion_types import Motion, MotionError, PersonMotion
 from .pose_transfer import BVH_TO_WORLD
@@ -139,12 +139,13 @@ def closest_approach(scene: _Scene, key: np.ndarray, pelvis: np.ndarray, directi
         out = scene.model(f(scene.betas[:2]), f(key[:, 0]), f(key[:, 1:].reshape(2, 69)), f(transl))
     verts = out.vertices.double().numpy()
     faces = scene.model.faces.cpu().numpy()
+    probe_a, probe_b = MeshProbe(verts[0], faces), MeshProbe(verts[1], faces)
     start = float(np.linalg.norm(pelvis[0] - pelvis[1]))
     step = np.array([direction[0], direction[1], 0.0])
     lo_move, hi_move = -0.3, start  # how far B moves towards A: negative is away
     for _ in range(steps):
         mid = 0.5 * (lo_move + hi_move)
-        if pair_penetration(verts[0], verts[1] + mid * step, faces) > touch_m:
+        if probe_penetration(probe_a, probe_b, mid * step) > touch_m:
             hi_move = mid
         else:
             lo_move = mid

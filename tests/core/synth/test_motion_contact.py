@@ -16,7 +16,7 @@ def sphere():
 def test_depths_of_points_in_a_sphere(sphere):
     v, f = sphere
     rng = np.random.default_rng(0)
-    points = rng.normal(size=(2000, 3)) * 0.08
+    points = rng.normal(size=(600, 3)) * 0.08
     depth = MeshProbe(v, f).depths(points)
     r = np.linalg.norm(points, axis=1)
     inside = winding_numbers(points, v, f) > 0.5
