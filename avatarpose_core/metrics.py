@@ -154,7 +154,8 @@ def shelf_pcp(preds: Sequence[np.ndarray], gt: np.ndarray, alpha: float = 0.5,
     Args:
         preds: per frame, (P_f, 14, 3) predictions in Shelf-14 order.
         gt: (A, F, 14, 3) GT, NaN where an actor is absent.
-        evaluated: actors averaged (the Shelf protocol scores actors 1-3).
+        evaluated: actors averaged (the Shelf protocol scores actors 1-3); an actor absent from every
+            frame has NaN PCP and is left out of the average.
     """
     gt = np.asarray(gt, dtype=np.float64)
     if gt.ndim != 4 or gt.shape[2:] != (14, 3):
@@ -190,7 +191,8 @@ def shelf_pcp(preds: Sequence[np.ndarray], gt: np.ndarray, alpha: float = 0.5,
         per_part = 100.0 * correct / total[:, None]
     per_actor = per_part.mean(axis=1)
     return ShelfPCP(per_actor=per_actor, per_part=per_part,
-                    average=float(np.mean(per_actor[list(evaluated)])),
+                    average=float(np.nanmean(per_actor[list(evaluated)])) if np.isfinite(
+                        per_actor[list(evaluated)]).any() else float("nan"),
                     recall=matched / max(present, 1),
                     mpjpe=float(np.mean(matched_err)) if matched_err else float("nan"),
                     evaluated=tuple(evaluated))
