@@ -13,7 +13,8 @@ from pathlib import Path
 
 from avatarpose_core.synth.detector import LEVELS
 from avatarpose_core.synth.motion import PROCEDURAL_MOTIONS
-from avatarpose_core.synth.scene import SKELETONS, SceneConfig, SceneError
+from avatarpose_core.synth.errors import SynthError
+from avatarpose_core.synth.scene import SKELETONS, SceneConfig
 
 log = logging.getLogger("avatarpose_core.synth")
 
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         capture = make_scene(config, progress=True)
-    except (SceneError, ValueError, FileNotFoundError) as exc:
+    except (SynthError, ValueError, FileNotFoundError) as exc:  # MotionError is a ValueError too
         print(f"error: {exc}", file=sys.stderr)
         return 1
     t_render = time.perf_counter() - t0

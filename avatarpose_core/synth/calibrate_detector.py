@@ -26,6 +26,7 @@ import numpy as np
 
 from avatarpose_core.cameras import read_4da_calibration
 from avatarpose_core.synth.detector_stats import LIMB_JOINTS, DetectionTally, candidates_from_people, limb_indices
+from avatarpose_core.synth.errors import SynthError
 
 log = logging.getLogger(__name__)
 
@@ -43,10 +44,6 @@ TOLERANCES = {
 }
 
 
-class CalibrationDataError(RuntimeError):
-    """The real data needed for calibration is missing or malformed (the message names the file)."""
-
-
 def real_statistics(data_dir: Path = DEFAULT_DATA) -> dict[str, float]:
     """Detection statistics of the real Shelf OpenPose detections (detector_stats.DetectionTally)."""
     from avatarpose_core.init.openpose import read_detections
@@ -54,7 +51,7 @@ def real_statistics(data_dir: Path = DEFAULT_DATA) -> dict[str, float]:
     root = Path(data_dir) / "shelf_4da"
     gt_file = root / "shelf_gt_frames300_600_mm.npz"
     if not gt_file.exists():
-        raise CalibrationDataError(f"{gt_file}: Shelf ground truth not found")
+        raise SynthError(f"{gt_file}: Shelf ground truth not found")
     with np.load(gt_file, allow_pickle=False) as data:
         gt = data["gt"] / 1000.0  # (4 actors, F, 14, 3) metres, NaN where absent
     cameras = read_4da_calibration(root / "shelf" / "calibration.json")
@@ -64,7 +61,7 @@ def real_statistics(data_dir: Path = DEFAULT_DATA) -> dict[str, float]:
         path = root / "shelf" / "detection" / f"{name}.txt"
         frames = read_detections(path, camera.width, camera.height)
         if len(frames) != gt.shape[1]:
-            raise CalibrationDataError(f"{path}: {len(frames)} frames, ground truth has {gt.shape[1]}")
+            raise SynthError(f"{path}: {len(frames)} frames, ground truth has {gt.shape[1]}")
         for f, det in enumerate(frames):
             present = np.isfinite(gt[:, f, :12]).all(axis=(1, 2))
             joints = gt[present, f, :12]  # (P, 12, 3) LIMB_JOINTS order

@@ -33,21 +33,18 @@ import cv2
 import numpy as np
 
 from avatarpose_core.cameras import write_opencv_calibration
+from avatarpose_core.synth.errors import SynthError
 from avatarpose_core.synth.scene import SynthCapture
 
 #: Zip entry date of the .npz files (the earliest a zip can store), for reproducible bytes.
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-class ExportError(RuntimeError):
-    """An output path that cannot be written (the message names it)."""
-
-
 def _atomic(target: Path, write: Callable[[Path], None]) -> Path:
     """Run `write(tmp_target)` in a temporary sibling folder, then move the result to `target`."""
     target = Path(target)
     if target.exists():
-        raise ExportError(f"{target} exists already; not overwriting it")
+        raise SynthError(f"{target} exists already; not overwriting it")
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp_dir = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
     try:
@@ -75,7 +72,7 @@ def _png(path: Path, image: np.ndarray) -> None:
     pixels = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
     ok, data = cv2.imencode(".png", pixels)
     if not ok:
-        raise ExportError(f"{path}: PNG encoding failed")
+        raise SynthError(f"{path}: PNG encoding failed")
     path.write_bytes(data.tobytes())
 
 

@@ -20,6 +20,7 @@ from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
 from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
 from avatarpose_core.synth.detector import DetectorNoise, detect
+from avatarpose_core.synth.errors import SynthError
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
 from avatarpose_core.synth.raster import vertex_normals
 from avatarpose_core.synth.render import PersonMesh, render_background, render_view
@@ -30,10 +31,6 @@ log = logging.getLogger(__name__)
 #: Stamps start here (2023-11-14T22:13:20Z): a plausible ROS time, fixed for reproducible bags.
 BASE_STAMP_NS = 1_700_000_000 * 10**9
 SKELETONS = ("body25", "coco17")
-
-
-class SceneError(ValueError):
-    """A scene configuration that cannot be built (the message names the field or file at fault)."""
 
 
 @dataclass(frozen=True)
@@ -74,20 +71,20 @@ class SceneConfig:
         for name in ("people", "cameras", "frames", "width", "height"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
-                raise SceneError(f"SceneConfig.{name} must be a positive int, got {value!r}")
+                raise SynthError(f"SceneConfig.{name} must be a positive int, got {value!r}")
         if self.width < 16 or self.height < 16:
-            raise SceneError(f"SceneConfig size {self.width}x{self.height} is too small (min 16x16)")
+            raise SynthError(f"SceneConfig size {self.width}x{self.height} is too small (min 16x16)")
         if not self.fps > 0:
-            raise SceneError(f"SceneConfig.fps must be positive, got {self.fps!r}")
+            raise SynthError(f"SceneConfig.fps must be positive, got {self.fps!r}")
         if self.skeleton not in SKELETONS:
-            raise SceneError(f"SceneConfig.skeleton must be one of {SKELETONS}, got {self.skeleton!r}")
+            raise SynthError(f"SceneConfig.skeleton must be one of {SKELETONS}, got {self.skeleton!r}")
         if not self.motion:
-            raise SceneError("SceneConfig.motion is empty: give BVH paths or a procedural motion name")
+            raise SynthError("SceneConfig.motion is empty: give BVH paths or a procedural motion name")
         if isinstance(self.detector_noise, str):
             try:
                 DetectorNoise.level(self.detector_noise)
             except ValueError as exc:
-                raise SceneError(f"SceneConfig.detector_noise: {exc}") from None
+                raise SynthError(f"SceneConfig.detector_noise: {exc}") from None
 
     @property
     def noise(self) -> DetectorNoise:
@@ -169,16 +166,16 @@ def load_motion(config: SceneConfig, body_model):
     """The Motion of a config: BVH files (one person each) or a procedural motion."""
     is_bvh = [m.lower().endswith(".bvh") for m in config.motion]
     if any(is_bvh) and not all(is_bvh):
-        raise SceneError(f"SceneConfig.motion mixes BVH files and names: {config.motion}")
+        raise SynthError(f"SceneConfig.motion mixes BVH files and names: {config.motion}")
     for m, bvh in zip(config.motion, is_bvh):
         if bvh and not Path(m).is_file():
-            raise SceneError(f"motion file {m} not found")
+            raise SynthError(f"motion file {m} not found")
     if all(is_bvh):
         from avatarpose_core.synth.motion import load_bvh_motion
         return load_bvh_motion([Path(m) for m in config.motion], fps=config.fps, frames=config.frames,
                                start=config.start, seed=config.seed, body_model=body_model)
     if len(config.motion) != 1:
-        raise SceneError(f"SceneConfig.motion: give BVH files or one procedural name, got {config.motion}")
+        raise SynthError(f"SceneConfig.motion: give BVH files or one procedural name, got {config.motion}")
     from avatarpose_core.synth.motion import procedural_motion
     return procedural_motion(config.motion[0], people=config.people, frames=config.frames, fps=config.fps,
                              seed=config.seed, body_model=body_model)
@@ -202,7 +199,7 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     if motion is None:
         motion = load_motion(config, body_model)
     if motion.num_frames < config.frames:
-        raise SceneError(f"motion {motion.name!r} has {motion.num_frames} frames, {config.frames} asked")
+        raise SynthError(f"motion {motion.name!r} has {motion.num_frames} frames, {config.frames} asked")
     people = motion.people
     P, T = len(people), config.frames
     rng = np.random.default_rng(config.seed)

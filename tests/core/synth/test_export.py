@@ -12,7 +12,8 @@ from avatarpose_core.rosmsg import BagReader
 from avatarpose_core.rosmsg.images import image_to_mask, image_to_rgb
 from avatarpose_core.rosmsg.keypoints import keypoints_from_msg
 from avatarpose_core.rosmsg.people import people_from_msg
-from avatarpose_core.synth.export import ExportError, write_bag, write_folder
+from avatarpose_core.synth.errors import SynthError
+from avatarpose_core.synth.export import write_bag, write_folder
 from avatarpose_core.synth.scene import SceneConfig, make_scene
 
 
@@ -94,7 +95,7 @@ def test_bag_reads_back(tmp_path, capture):
 def test_existing_targets_are_refused_and_failures_leave_nothing(tmp_path, body_model, pair_motion):
     capture = make(body_model, pair_motion)
     (tmp_path / "taken").mkdir()
-    with pytest.raises(ExportError, match="exists already"):
+    with pytest.raises(SynthError, match="exists already"):
         write_folder(capture, tmp_path / "taken")
     capture.frames[1].views["cam1"].image = None  # a capture that cannot be written completely
     with pytest.raises(Exception):

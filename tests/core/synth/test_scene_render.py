@@ -4,7 +4,8 @@ import pytest
 import torch
 
 from avatarpose_core.synth.raster import project_vertices, rasterize
-from avatarpose_core.synth.scene import SceneConfig, SceneError, make_scene
+from avatarpose_core.synth.errors import SynthError
+from avatarpose_core.synth.scene import SceneConfig, make_scene
 from avatarpose_core.synth.texture import SHIRT, SKIN, face_regions
 
 
@@ -96,10 +97,10 @@ def test_ground_truth_matches_motion(capture, pair_motion, body_model):
 
 
 def test_bad_config_is_refused():
-    with pytest.raises(SceneError, match="cameras"):
+    with pytest.raises(SynthError, match="cameras"):
         SceneConfig(cameras=0).validate()
-    with pytest.raises(SceneError, match="detector_noise"):
+    with pytest.raises(SynthError, match="detector_noise"):
         SceneConfig(detector_noise="loud").validate()
-    with pytest.raises(SceneError, match="not found"):
+    with pytest.raises(SynthError, match="not found"):
         from avatarpose_core.synth.scene import load_motion
         load_motion(SceneConfig(motion=("missing_a.bvh", "missing_b.bvh")), None)
