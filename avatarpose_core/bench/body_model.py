@@ -1,6 +1,6 @@
 """Body model speed: forward and forward+backward at batch 2 and 32, against smplx's own forward.
 
-    python -m avatarpose_core.body.bench_speed [--model PATH] [--device cpu|cuda] [--repeats 30]
+    python -m avatarpose_core.bench.body_model [--model PATH] [--device cpu|cuda] [--repeats 30]
 
 The baseline (smplx.SMPL.forward on the same buffers, which returns no joint transforms) runs in the
 same process, interleaved, so the ratio is meaningful on a shared machine. JSON on the last line.
