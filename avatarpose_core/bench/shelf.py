@@ -58,7 +58,7 @@ def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
         views = [people_arrays(view[f], assembly) for view in detections]
         candidates = [view[f].candidates for view in detections] if use_candidates else None
         estimates.append(tracker.step(f, views, candidates))
-    seq = clean_tracks(collect_tracks(estimates, 25), temporal)
+    seq = clean_tracks(collect_tracks(estimates, 25), temporal, "body25")
     return seq, time.perf_counter() - start, time.process_time() - cpu_start
 
 

@@ -60,6 +60,7 @@ class Initialiser:
         self.skeleton: str | None = None
         self.tracker: MultiPersonTracker | None = None
         self.betas: dict[int, np.ndarray] = {}
+        self.bone_lengths: dict[int, np.ndarray] = {}     # per track, kept across windows
         self._warned: set[str] = set()
 
     # --- input ------------------------------------------------------------------------------------
@@ -119,7 +120,7 @@ class Initialiser:
         if self.tracker is None:
             self.tracker = MultiPersonTracker(self.geometry, J, self.config.tracker)
         estimates = [self.tracker.step(f.index, vs) for f, vs in zip(frames, views)]
-        seq = clean_tracks(collect_tracks(estimates, J), self.config.temporal)
+        seq = clean_tracks(collect_tracks(estimates, J), self.config.temporal, self.skeleton, self.bone_lengths)
         fits = self._fit(seq, views) if self.config.fit_smpl and len(seq.track_ids) else {}
         out = []
         for k, frame in enumerate(frames):

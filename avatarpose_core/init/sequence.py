@@ -6,15 +6,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from avatarpose_core.init.association import ViewGeometry
-from avatarpose_core.init.temporal import fill_gaps, smooth
+from avatarpose_core.init.skeletons import LIMB_CHAINS
+from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth
 from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, TrackerConfig
 
 
 @dataclass(frozen=True)
 class TemporalConfig:
-    """Offline clean-up: gaps up to `max_gap` frames are interpolated, then Gaussian smoothing."""
+    """Offline clean-up: gaps up to `max_gap` frames are interpolated, then Gaussian smoothing, then (if
+    the skeleton is known) each track's arm and leg bones get constant lengths."""
     max_gap: int = 10
     sigma: float = 1.0
+    constant_bones: bool = True
 
 
 @dataclass
@@ -48,10 +51,23 @@ def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int) -> Tr
     return TrackedSequence(np.array(ids, dtype=np.int64), joints, present, conf)
 
 
-def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()) -> TrackedSequence:
-    """Fill short gaps (the person becomes present there) and smooth each track over time."""
+def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig(), skeleton: str | None = None,
+                 bone_lengths: dict[int, np.ndarray] | None = None) -> TrackedSequence:
+    """Fill short gaps (the person becomes present there), smooth each track over time, fix bone lengths.
+
+    Args:
+        skeleton: the joints' skeleton ("body25", "coco17"); bones are only fixed when it is given.
+        bone_lengths: track id -> known limb lengths (`LIMB_CHAINS` order); updated in place with the
+            lengths of new tracks, so that a caller can keep them across windows.
+    """
     joints = np.stack([smooth(fill_gaps(x, config.max_gap), config.sigma) for x in seq.joints]) \
         if len(seq.joints) else seq.joints.copy()
+    if config.constant_bones and skeleton in LIMB_CHAINS:
+        known = bone_lengths if bone_lengths is not None else {}
+        for t, tid in enumerate(seq.track_ids):
+            joints[t], used = constant_bone_lengths(joints[t], LIMB_CHAINS[skeleton], known.get(int(tid)))
+            if np.isfinite(used).all():
+                known[int(tid)] = used
     present = np.isfinite(joints).all(-1).any(-1) | seq.present
     conf = seq.confidence.copy()
     for t in range(len(conf)):        # filled frames get the mean confidence of the track's neighbours
@@ -64,11 +80,11 @@ def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()
 
 def reconstruct(geometry: ViewGeometry, frames: list[list[np.ndarray]], num_joints: int,
                 tracker_config: TrackerConfig = TrackerConfig(),
-                temporal: TemporalConfig | None = TemporalConfig()) -> TrackedSequence:
+                temporal: TemporalConfig | None = TemporalConfig(), skeleton: str | None = None) -> TrackedSequence:
     """Track people through `frames` (per frame, per view (P_v, J, 3) undistorted (u, v, score)).
 
     Returns the tracks, cleaned in time unless `temporal` is None.
     """
     tracker = MultiPersonTracker(geometry, num_joints, tracker_config)
     seq = collect_tracks([tracker.step(f, views) for f, views in enumerate(frames)], num_joints)
-    return clean_tracks(seq, temporal) if temporal is not None else seq
+    return clean_tracks(seq, temporal, skeleton) if temporal is not None else seq

@@ -20,6 +20,11 @@ from avatarpose_core.init.errors import InitError
 BODY25_TO_SHELF12 = (11, 10, 9, 12, 13, 14, 4, 3, 2, 5, 6, 7)
 COCO17_TO_SHELF12 = (16, 14, 12, 11, 13, 15, 10, 8, 6, 5, 7, 9)
 HEAD_RULES = ("nose", "ears")
+#: The long limbs as (parent, child) pairs, parents first: upper and lower arms and legs.
+LIMB_CHAINS = {
+    "body25": ((2, 3), (3, 4), (5, 6), (6, 7), (9, 10), (10, 11), (12, 13), (13, 14)),
+    "coco17": ((6, 8), (8, 10), (5, 7), (7, 9), (12, 14), (14, 16), (11, 13), (13, 15)),
+}
 _FACE_FORWARD, _FACE_UP = 0.125, 0.145
 
 

@@ -52,3 +52,32 @@ def smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         out = num / den
     return np.where(known, out, np.nan)
+
+
+def constant_bone_lengths(x: np.ndarray, chains: tuple[tuple[int, int], ...],
+                          lengths: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Give a track's limbs constant lengths: each child joint moves along its bone to the median length.
+
+    A person's bones do not stretch, while triangulation errors (mostly along a camera ray) do; fixing the
+    length keeps each bone's measured direction. Chains are processed in order, so list parents first
+    (shoulder-elbow before elbow-wrist): a child is placed from its already corrected parent.
+
+    Args:
+        x: (F, J, 3) one track's joints over frames (NaN where unknown).
+        chains: (parent, child) joint pairs.
+        lengths: (L,) known lengths (e.g. from earlier windows); None or NaN entries use this track's median.
+    Returns:
+        corrected (F, J, 3) copy and the (L,) lengths used (NaN where a bone was never seen).
+    """
+    out = np.array(x, dtype=np.float64)
+    used = np.full(len(chains), np.nan) if lengths is None else np.array(lengths, dtype=np.float64)
+    for k, (a, b) in enumerate(chains):
+        bone = out[:, b] - out[:, a]
+        norm = np.linalg.norm(bone, axis=-1)
+        if not np.isfinite(used[k]):
+            seen = norm[np.isfinite(norm)]
+            used[k] = np.median(seen) if len(seen) else np.nan
+        if np.isfinite(used[k]):
+            ok = np.isfinite(norm) & (norm > 1e-9)
+            out[ok, b] = out[ok, a] + bone[ok] / norm[ok, None] * used[k]
+    return out, used

@@ -3,7 +3,7 @@ import numpy as np
 
 from avatarpose_core.init.association import AssociationConfig, Cluster, ViewGeometry, pair_costs
 from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks, reconstruct
-from avatarpose_core.init.temporal import fill_gaps, smooth
+from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 
 from .rig import body25, observe, ring
@@ -124,3 +124,18 @@ def test_ungrouped_candidates_complete_a_joint():
     Xc, _, inl = plain(cluster, views, candidates)
     assert inl[0, 4].all()
     np.testing.assert_allclose(Xc[0, 4], X[4], atol=1e-6)
+
+
+def test_constant_bone_lengths_keep_directions():
+    x = np.zeros((3, 3, 3))
+    x[:, 1] = [[0.3, 0, 0], [0.0, 0.25, 0], [0.0, 0, 0.35]]       # parent-child lengths 0.3, 0.25, 0.35
+    x[:, 2] = x[:, 1] + [0.2, 0, 0]
+    x[1, 2] = np.nan                                                 # an unknown child stays unknown
+    out, lengths = constant_bone_lengths(x, ((0, 1), (1, 2)))
+    np.testing.assert_allclose(lengths, [0.3, 0.2])
+    np.testing.assert_allclose(np.linalg.norm(out[:, 1], axis=-1), 0.3)
+    np.testing.assert_allclose(out[2, 1], [0, 0, 0.3])               # direction kept, length fixed
+    np.testing.assert_allclose(out[2, 2], [0.2, 0, 0.3])             # the child follows its moved parent
+    assert np.isnan(out[1, 2]).all()
+    known, used = constant_bone_lengths(x, ((0, 1),), lengths=np.array([0.5]))
+    assert used[0] == 0.5 and np.allclose(np.linalg.norm(known[:, 1], axis=-1), 0.5)
