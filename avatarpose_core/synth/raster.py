@@ -1,10 +1,11 @@
-"""A z-buffer triangle rasteriser (numba) giving per-pixel face index, depth and barycentrics.
+"""A z-buffer triangle rasteriser (numba; numpy fallback) giving per-pixel face index, depth, barycentrics.
 
 Why numba: measured here on 2 cores for 4 cameras x 16 frames x 2 people (~14k triangles) at 256x192,
 a per-triangle numba loop rasterises a frame in about a millisecond, an order of magnitude under the
 vectorised numpy tile rasteriser tried first (see `avatarpose_core.bench.synth_speed`). The kernel is
 compiled once and cached on disk (`cache=True`, numba's cache directory), so only the first use pays
-the ~1-2 s compilation.
+the ~2 s compilation (~1 s to load from the cache afterwards). Without numba the same rules run in
+vectorised numpy (`raster_numpy`), 13-20x slower.
 
 Conventions (those of `Camera.project`): the centre of pixel (col, row) is at (u, v) = (col, row); a pixel
 is covered when its centre lies inside the triangle (edges shared by two triangles are covered by the
@@ -22,12 +23,22 @@ subdivide large surfaces (the room of `texture.make_room`).
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from avatarpose_core.cameras.camera import Camera, distort_normalized
+from avatarpose_core.synth.raster_numpy import raster_kernel_numpy
+
+try:
+    import numba
+except ImportError:  # the numpy kernel does the same, 13-20x slower
+    numba = None
+
+log = logging.getLogger(__name__)
+#: The kernels `rasterize(backend=...)` accepts; the default is the fastest installed.
+BACKENDS = ("numba", "numpy") if numba is not None else ("numpy",)
 
 #: Triangles with any vertex nearer than this (metres, camera z) are dropped.
 NEAR_PLANE = 0.05
@@ -92,7 +103,6 @@ def project_vertices(camera: Camera, vertices: np.ndarray, max_radius: float | N
     return uv, z, valid
 
 
-@numba.njit(cache=True, nogil=True)
 def _raster_kernel(uv, z, valid, faces, face_offset, face_out, depth_out, bary_out):  # pragma: no cover
     height, width = depth_out.shape
     for f in range(faces.shape[0]):
@@ -131,8 +141,16 @@ def _raster_kernel(uv, z, valid, faces, face_offset, face_out, depth_out, bary_o
                     bary_out[r, c, 2] = w2 * d
 
 
+if numba is not None:
+    _raster_kernel = numba.njit(cache=True, nogil=True)(_raster_kernel)
+else:
+    log.warning("numba is not installed: rasterising with the numpy kernel (13-20x slower)")
+_KERNELS = {"numba": _raster_kernel, "numpy": raster_kernel_numpy}
+
+
 def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, height: int, *,
-              valid: np.ndarray | None = None, into: Fragments | None = None, face_offset: int = 0) -> Fragments:
+              valid: np.ndarray | None = None, into: Fragments | None = None, face_offset: int = 0,
+              backend: str | None = None) -> Fragments:
     """Rasterise triangles with a z-buffer.
 
     Args:
@@ -143,6 +161,7 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
         valid: (V,) bool, vertices allowed in a drawn triangle (default: z > NEAR_PLANE).
         into: fragments to draw over (depth-tested against, updated in place); default a fresh buffer.
         face_offset: added to the face indices written (to tell apart meshes drawn into one buffer).
+        backend: "numba" or "numpy" (same results); default the first of BACKENDS.
     Returns:
         The fragments (the same object as `into` when given).
     """
@@ -161,7 +180,10 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
     out = Fragments.empty(width, height) if into is None else into
     if out.depth.shape != (height, width):
         raise ValueError(f"target fragments are {out.depth.shape[::-1]}, expected {(width, height)}")
-    _raster_kernel(uv, z, valid, faces, int(face_offset), out.face, out.depth, out.bary)
+    backend = backend or BACKENDS[0]
+    if backend not in BACKENDS:
+        raise ValueError(f"rasteriser backend {backend!r} is not available; installed: {BACKENDS}")
+    _KERNELS[backend](uv, z, valid, faces, int(face_offset), out.face, out.depth, out.bary)
     return out
 
 

@@ -46,5 +46,5 @@ def test_speed_bench_prints_json_last(capsys):
     assert bench(["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1",
                   "--motion", "arm_over_shoulder"]) == 0
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert result["within_budget"] and result["coverage_agreement"] > 0.99
+    assert result["within_budget"] and result["face_agreement"] > 0.999
     assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0

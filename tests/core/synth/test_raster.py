@@ -14,16 +14,20 @@ def inside_triangle(px, py, tri):
     return (b0 >= 0) & (b1 >= 0) & (1 - b0 - b1 >= 0)
 
 
-def test_coverage_is_exactly_the_pixel_centres_inside():
+BACKENDS = ["numba", "numpy"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_coverage_is_exactly_the_pixel_centres_inside(backend):
     tri = np.array([[2.3, 1.7], [17.6, 4.2], [6.1, 13.9]])
-    frags = rasterize(tri, np.full(3, 2.0), np.array([[0, 1, 2]]), 20, 16)
+    frags = rasterize(tri, np.full(3, 2.0), np.array([[0, 1, 2]]), 20, 16, backend=backend)
     rows, cols = np.mgrid[0:16, 0:20]
     expected = inside_triangle(cols.astype(float), rows.astype(float), tri)
     assert expected.sum() > 50
     np.testing.assert_array_equal(frags.covered, expected)
     assert (frags.face[expected] == 0).all() and np.isinf(frags.depth[~expected]).all()
     # Winding does not matter.
-    flipped = rasterize(tri[::-1], np.full(3, 2.0), np.array([[0, 1, 2]]), 20, 16)
+    flipped = rasterize(tri[::-1], np.full(3, 2.0), np.array([[0, 1, 2]]), 20, 16, backend=backend)
     np.testing.assert_array_equal(flipped.covered, expected)
 
 
@@ -47,12 +51,13 @@ def test_depth_is_perspective_correct_on_a_tilted_plane():
     np.testing.assert_allclose(frags.bary[frags.covered].sum(1), 1.0, atol=1e-6)
 
 
-def test_nearer_triangle_wins_regardless_of_draw_order():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nearer_triangle_wins_regardless_of_draw_order(backend):
     uv = np.array([[0, 0], [30, 0], [0, 30], [5, 5], [35, 5], [5, 35.0]])
     faces = np.array([[0, 1, 2], [3, 4, 5]])
     for z, nearer in (([1, 1, 1, 2, 2, 2], 0), ([3, 3, 3, 2, 2, 2], 1)):
         for order in ([0, 1], [1, 0]):
-            f = rasterize(uv, np.array(z, float), faces[order], 40, 40)
+            f = rasterize(uv, np.array(z, float), faces[order], 40, 40, backend=backend)
             overlap = (slice(8, 14), slice(8, 14))
             assert (f.face[overlap] == order.index(nearer)).all()
 
@@ -119,3 +124,37 @@ def test_distorted_silhouette_matches_ray_casting(centre):
     import cv2
     edge = cv2.morphologyEx(truth.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
     assert not (wrong & ~edge).any()
+
+
+def test_numpy_kernel_gives_the_same_fragments_as_numba():
+    from avatarpose_core.synth.raster import BACKENDS
+    if "numba" not in BACKENDS:
+        pytest.skip("numba not installed: nothing to compare the numpy kernel with")
+    rng = np.random.default_rng(0)
+    V, F = 300, 400
+    uv = rng.uniform(-10, 74, (V, 2))
+    z = rng.uniform(0.5, 5.0, V)
+    z[:5] = -1.0  # some vertices behind the camera
+    faces = rng.integers(0, V, (F, 3))
+    faces[:50] = faces[:50] // 30 * 30 + np.array([0, 5, 11])  # compact triangles too
+    results = []
+    for backend in ("numba", "numpy"):
+        base = rasterize(uv, z + 2.0, faces[:100], 64, 48, backend=backend)  # something to draw over
+        results.append(rasterize(uv, z, faces, 64, 48, into=base, face_offset=1000, backend=backend))
+    a, b = results
+    assert a.covered.mean() > 0.5
+    np.testing.assert_array_equal(a.face, b.face)
+    np.testing.assert_allclose(a.depth, b.depth, rtol=1e-6)
+    np.testing.assert_allclose(a.bary, b.bary, atol=1e-5)
+    with pytest.raises(ValueError, match="not available"):
+        rasterize(uv, z, faces, 64, 48, backend="opengl")
+
+
+def test_without_numba_the_numpy_kernel_is_used():
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['numba'] = None; import numpy as np; "
+            "from avatarpose_core.synth import raster; assert raster.BACKENDS == ('numpy',); "
+            "f = raster.rasterize(np.array([[1., 1], [9, 1], [1, 9]]), np.ones(3), np.array([[0, 1, 2]]), 12, 12); "
+            "assert f.covered.sum() == 45, f.covered.sum()")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=120)
