@@ -24,7 +24,8 @@ from avatarpose_core.synth.errors import SynthError
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
 from avatarpose_core.synth.raster import vertex_normals
 from avatarpose_core.synth.render import PersonMesh, render_background, render_view
-from avatarpose_core.synth.texture import Lighting, face_regions, make_room, sample_appearances
+from avatarpose_core.synth.texture import (Lighting, PersonAppearance, Room, face_regions, make_room,
+                                           sample_appearances)
 
 log = logging.getLogger(__name__)
 
@@ -181,6 +182,46 @@ def load_motion(config: SceneConfig, body_model):
                              seed=config.seed, body_model=body_model)
 
 
+@dataclass(frozen=True)
+class PosedPerson:
+    """One person over all frames, posed by the body model (numpy float64).
+
+    Attributes: vertices (T, V, 3), joints (T, 24, 3), keypoints (T, J, 3) world; canonical (V, 3) rest
+    vertices; region (F,) clothing regions; appearance.
+    """
+
+    vertices: np.ndarray
+    joints: np.ndarray
+    keypoints: np.ndarray
+    canonical: np.ndarray
+    region: np.ndarray
+    appearance: PersonAppearance
+
+
+def pose_people(motion, frames: int, body_model, skeleton: str, appearances: list[PersonAppearance]
+                ) -> list[PosedPerson]:
+    """Run the body model over the first `frames` frames of every person (one batch per person)."""
+    dtype, device = body_model.lbs_weights.dtype, body_model.lbs_weights.device  # CPU or CUDA
+    faces = body_model.faces.cpu().numpy()
+    lbs_weights = body_model.lbs_weights.detach().cpu().numpy()
+    out_people = []
+    with torch.no_grad():
+        for person, look in zip(motion.people, appearances):
+            args = [torch.tensor(np.array(a[:frames]), dtype=dtype, device=device) for a in
+                    (np.broadcast_to(person.betas, (frames, 10)), person.global_orient, person.body_pose,
+                     person.transl)]
+            out = body_model(*args)
+            kp = body_model.keypoints(out.vertices, out.joints, skeleton)
+            zero = torch.zeros(1, 3, dtype=dtype, device=device)
+            rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype, device=device), zero)
+            rest_v, rest_j = rest.vertices[0].cpu().numpy(), rest.joints[0].cpu().numpy()
+            out_people.append(PosedPerson(
+                out.vertices.cpu().numpy().astype(np.float64), out.joints.cpu().numpy().astype(np.float64),
+                kp.cpu().numpy().astype(np.float64), rest_v.astype(np.float64),
+                face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves), look))
+    return out_people
+
+
 def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: dict[str, Camera] | None = None,
                progress: bool = False) -> SynthCapture:
     """Render a synthetic capture (see the module docstring).
@@ -188,7 +229,8 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     Args:
         config: what to make.
         body_model: a BodyModel (default: the bundled open model).
-        motion: a Motion to use instead of the one named in `config` (its first `frames` frames).
+        motion: a Motion to use instead of the one named in `config` (its first `frames` frames; resampled
+            to `config.fps` if it has another rate).
         cameras: cameras to render with instead of the config's ring (e.g. a real rig's calibration).
         progress: show a tqdm bar over frames.
     """
@@ -198,73 +240,53 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
         body_model = load_body_model()
     if motion is None:
         motion = load_motion(config, body_model)
+    if abs(motion.fps - config.fps) > 1e-9:
+        motion = motion.resample(config.fps)
     if motion.num_frames < config.frames:
-        raise SynthError(f"motion {motion.name!r} has {motion.num_frames} frames, {config.frames} asked")
-    people = motion.people
-    P, T = len(people), config.frames
+        raise SynthError(f"motion {motion.name!r} has {motion.num_frames} frames at {config.fps:g} fps, "
+                         f"{config.frames} asked")
+    T = config.frames
     rng = np.random.default_rng(config.seed)
     faces = body_model.faces.cpu().numpy().astype(np.int64)
-    lbs_weights = body_model.lbs_weights.detach().cpu().numpy()
-
-    # Pose every person over all frames in one batch; canonical (rest) shapes for the patterns.
-    posed, joints, keypoints, canonical, regions = [], [], [], [], []
-    appearances = sample_appearances(P, rng)
-    with torch.no_grad():
-        for person, look in zip(people, appearances):
-            dtype, device = body_model.lbs_weights.dtype, body_model.lbs_weights.device  # CPU or CUDA
-            args = [torch.tensor(np.array(a[:T]), dtype=dtype, device=device) for a in
-                    (np.broadcast_to(person.betas, (T, 10)), person.global_orient, person.body_pose, person.transl)]
-            out = body_model(*args)
-            posed.append(out.vertices.cpu().numpy().astype(np.float64))
-            joints.append(out.joints.cpu().numpy().astype(np.float64))
-            keypoints.append(body_model.keypoints(out.vertices, out.joints, config.skeleton)
-                             .cpu().numpy().astype(np.float64))
-            zero = torch.zeros(1, 3, dtype=dtype, device=device)
-            rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype, device=device), zero)
-            rest_v, rest_j = rest.vertices[0].cpu().numpy(), rest.joints[0].cpu().numpy()
-            canonical.append(rest_v.astype(np.float64))
-            regions.append(face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves))
+    people = pose_people(motion, T, body_model, config.skeleton, sample_appearances(len(motion.people), rng))
 
     # Cameras and room around the people.
-    roots = np.stack([j[:, 0] for j in joints])  # (P, T, 3)
-    centre = roots.reshape(-1, 3).mean(axis=0)
+    centre = np.concatenate([p.joints[:, 0] for p in people]).mean(axis=0)
     target = np.array([centre[0], centre[1], 1.0])
     ring = studio_ring(config.cameras, target, config.width, config.height, rng, distortion=config.distortion)
     cameras = ring if cameras is None else dict(cameras)
     room = make_room(seed=config.seed)
-    room = type(room)(room.vertices + [centre[0], centre[1], 0.0], room.faces, room.material, room.normals, room.seed)
+    room = Room(room.vertices + [centre[0], centre[1], 0.0], room.faces, room.material, room.normals, room.seed)
     lighting = Lighting()
     backgrounds = {name: render_background(cam, room, lighting) for name, cam in cameras.items()}
 
-    noise = config.noise
-    mask_errors = MaskErrors() if config.mask_errors else None
-    frames, truth, gt_kp, instances, depths, owners = [], [], [], [], [], []
+    capture = SynthCapture(config, motion.name, cameras, [], [], [], [], [], [], config.skeleton)
     model_id = getattr(body_model, "model_id", "")
     for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
         stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
-        meshes = [PersonMesh(posed[p][t], faces, canonical[p], regions[p], appearances[p],
-                             vertex_normals(posed[p][t], faces)) for p in range(P)]
-        kp_t = np.stack([keypoints[p][t] for p in range(P)])
-        views, inst_t, depth_t, owners_t = {}, {}, {}, {}
+        meshes = [PersonMesh(p.vertices[t], faces, p.canonical, p.region, p.appearance,
+                             vertex_normals(p.vertices[t], faces)) for p in people]
+        keypoints = np.stack([p.keypoints[t] for p in people])
+        views, instance, depth, owners = {}, {}, {}, {}
         for c, (name, cam) in enumerate(cameras.items()):
             view_rng = np.random.default_rng([config.seed, t, c])
             render = render_view(cam, backgrounds[name], meshes, lighting, noise_sigma=config.image_noise,
                                  rng=view_rng)
             mask = render.union_mask
-            if mask_errors is not None:
-                mask = degrade_mask(mask, view_rng, mask_errors)
-            found = detect(cam, kp_t, render, config.skeleton, noise, view_rng)
+            if config.mask_errors:
+                mask = degrade_mask(mask, view_rng, MaskErrors())
+            found = detect(cam, keypoints, render, config.skeleton, config.noise, view_rng)
             found = [found[i] for i in view_rng.permutation(len(found))]  # a detector lists people in no order
-            owners_t[name] = [kp.person_id for kp in found]
+            owners[name] = [kp.person_id for kp in found]
             detections = [PersonKeypoints2D(kp.points, kp.scores, kp.skeleton) for kp in found]  # identity unknown
             views[name] = ViewFrame(cam, render.image, mask.astype(np.uint8) * np.uint8(255), detections)
-            inst_t[name], depth_t[name] = render.instance, render.depth
-        frames.append(MultiViewFrame(t, stamp, views))
-        truth.append(PeopleFrame(t, stamp, [
-            PersonPose(p, people[p].betas, people[p].global_orient[t], people[p].body_pose[t], people[p].transl[t],
-                       joints[p][t], "smpl24", 1.0, model_id) for p in range(P)]))
-        gt_kp.append(kp_t)
-        instances.append(inst_t)
-        depths.append(depth_t)
-        owners.append(owners_t)
-    return SynthCapture(config, motion.name, cameras, frames, truth, gt_kp, instances, depths, owners, config.skeleton)
+            instance[name], depth[name] = render.instance, render.depth
+        capture.frames.append(MultiViewFrame(t, stamp, views))
+        capture.ground_truth.append(PeopleFrame(t, stamp, [
+            PersonPose(k, m.betas, m.global_orient[t], m.body_pose[t], m.transl[t], p.joints[t], "smpl24", 1.0,
+                       model_id) for k, (m, p) in enumerate(zip(motion.people, people))]))
+        capture.gt_keypoints.append(keypoints)
+        capture.instance.append(instance)
+        capture.depth.append(depth)
+        capture.detection_owner.append(owners)
+    return capture
