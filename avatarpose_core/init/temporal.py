@@ -58,9 +58,10 @@ def constant_bone_lengths(x: np.ndarray, chains: tuple[tuple[int, int], ...],
                           lengths: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Give a track's limbs constant lengths: each child joint moves along its bone to the median length.
 
-    A person's bones do not stretch, while triangulation errors (mostly along a camera ray) do; fixing the
-    length keeps each bone's measured direction. Chains are processed in order, so list parents first
-    (shoulder-elbow before elbow-wrist): a child is placed from its already corrected parent.
+    A person's bones do not stretch, while triangulation errors do. Chains are applied in order, so list
+    parents first (shoulder-elbow before elbow-wrist): each child moves only along the line from its
+    already corrected parent, the least move that gives the bone its length (the median over frames of
+    that same parent-child distance).
 
     Args:
         x: (F, J, 3) one track's joints over frames (NaN where unknown).
@@ -72,7 +73,7 @@ def constant_bone_lengths(x: np.ndarray, chains: tuple[tuple[int, int], ...],
     out = np.array(x, dtype=np.float64)
     used = np.full(len(chains), np.nan) if lengths is None else np.array(lengths, dtype=np.float64)
     for k, (a, b) in enumerate(chains):
-        bone = out[:, b] - out[:, a]
+        bone = out[:, b] - out[:, a]                        # from the corrected parent to the measured child
         norm = np.linalg.norm(bone, axis=-1)
         if not np.isfinite(used[k]):
             seen = norm[np.isfinite(norm)]

@@ -132,10 +132,12 @@ def test_constant_bone_lengths_keep_directions():
     x[:, 2] = x[:, 1] + [0.2, 0, 0]
     x[1, 2] = np.nan                                                 # an unknown child stays unknown
     out, lengths = constant_bone_lengths(x, ((0, 1), (1, 2)))
-    np.testing.assert_allclose(lengths, [0.3, 0.2])
+    child_len = np.median([0.2, np.hypot(0.2, 0.05)])                # measured from the corrected parents
+    np.testing.assert_allclose(lengths, [0.3, child_len])
     np.testing.assert_allclose(np.linalg.norm(out[:, 1], axis=-1), 0.3)
     np.testing.assert_allclose(out[2, 1], [0, 0, 0.3])               # direction kept, length fixed
-    np.testing.assert_allclose(out[2, 2], [0.2, 0, 0.3])             # the child follows its moved parent
+    towards = np.array([0.2, 0, 0.05]) / np.hypot(0.2, 0.05)         # from the moved parent to the child
+    np.testing.assert_allclose(out[2, 2], [0, 0, 0.3] + towards * child_len)
     assert np.isnan(out[1, 2]).all()
     known, used = constant_bone_lengths(x, ((0, 1),), lengths=np.array([0.5]))
     assert used[0] == 0.5 and np.allclose(np.linalg.norm(known[:, 1], axis=-1), 0.5)
