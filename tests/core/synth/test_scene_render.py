@@ -104,3 +104,13 @@ def test_bad_config_is_refused():
     with pytest.raises(SynthError, match="not found"):
         from avatarpose_core.synth.scene import load_motion
         load_motion(SceneConfig(motion=("missing_a.bvh", "missing_b.bvh")), None)
+
+
+def test_motion_at_another_rate_is_resampled(body_model, long_pair_motion):
+    config = SceneConfig(cameras=1, frames=3, fps=15.0, width=48, height=32, detector_noise="clean")
+    capture = make_scene(config, body_model=body_model, motion=long_pair_motion)  # a 30 fps motion
+    stamps = [f.stamp_ns for f in capture.frames]
+    assert np.diff(stamps).tolist() == [66_666_667, 66_666_666]
+    # Frame 2 at 15 fps is frame 4 of the 30 fps motion.
+    np.testing.assert_allclose(capture.ground_truth[2].people[0].body_pose,
+                               long_pair_motion.people[0].body_pose[4], atol=1e-9)
