@@ -71,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="an upstream tracker's SMPLPersonArray topic, used instead of keypoints")
     cfg.add_argument("--body-model", default=None, help="SMPL model file (default: the bundled open model)")
     cfg.add_argument("--device", default=None, help="torch device (cpu, cuda)")
+    cfg.add_argument("--sensor-qos", choices=("sensor_data", "reliable"), default=None,
+                     help="QoS of the image/mask/camera_info subscriptions (default: sensor_data, best effort)")
     return p
 
 
@@ -78,7 +80,8 @@ def load_config(args: argparse.Namespace) -> RefinerConfig:
     base = RefinerConfig.from_yaml(args.config) if args.config else RefinerConfig()
     return base.replace(stage=args.stage, preset=args.preset, cameras=args.cameras, window=args.window,
                         stride=args.stride, offline=args.offline, slop=args.slop, calibration=args.calibration,
-                        people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device)
+                        people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device,
+                        sensor_qos=args.sensor_qos)
 
 
 def print_summary(run) -> None:

@@ -42,6 +42,8 @@ class RefinerConfig:
         overlay_camera: camera whose image gets the skeletons drawn on /avatarpose/overlay ("" none,
             "auto" the first camera).
         output_prefix: namespace of the outputs (/avatarpose/people, /avatarpose/markers, ...).
+        sensor_qos: QoS of the image, mask and camera_info subscriptions: "sensor_data" (best effort, matches
+            every camera driver) or "reliable" (lossless, needs reliable publishers: bag replays, tests).
     """
 
     cameras: list[str] = field(default_factory=list)
@@ -68,6 +70,7 @@ class RefinerConfig:
     publish_tf: bool = True
     overlay_camera: str = "auto"
     output_prefix: str = "/avatarpose"
+    sensor_qos: str = "sensor_data"
 
     def __post_init__(self) -> None:
         self.cameras = [str(c).strip("/") for c in self.cameras]
@@ -80,6 +83,8 @@ class RefinerConfig:
             raise RefinerError(f"slop must be > 0 seconds (message_filters never matches at 0), got {self.slop}")
         if self.queue_size < 1 or self.work_queue < 1:
             raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
+        if self.sensor_qos not in ("sensor_data", "reliable"):
+            raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
 

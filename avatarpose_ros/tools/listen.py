@@ -13,7 +13,7 @@ import time
 from avatarpose_core.rosmsg import stamp_ns
 
 from ..config import RefinerConfig
-from ..outputs import output_topics
+from ..topics import output_topics
 
 
 def describe(topic: str, msg) -> dict:
@@ -40,9 +40,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=0, help="exit after this many people messages (0: never)")
     p.add_argument("--timeout", type=float, default=0.0, help="exit after this many seconds (0: never)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
+    p.add_argument("--depth", type=int, default=None, help="reader history depth (default: the topic's profile)")
     p.add_argument("--loopback", action="store_true", help="DDS on 127.0.0.1 only")
+    p.add_argument("--wait-for", type=int, default=0,
+                   help="print a {\"ready\": true} line once this many refiners publish people (then listen)")
     args = p.parse_args(argv)
-    from ..transports.dds import DdsNode
+    from ..transports.dds_node import DdsNode
     node = DdsNode(args.domain, loopback=args.loopback)
     people_topic = output_topics(RefinerConfig()).get("people").topic
     seen = [0]
@@ -65,9 +68,13 @@ def main(argv: list[str] | None = None) -> int:
                     done.set()
 
     for out in output_topics(RefinerConfig(overlay_camera="")).values():
-        node.subscribe(out.topic, out.msgtype, on_message, qos=out.qos)
+        node.subscribe(out.topic, out.msgtype, on_message, qos=out.qos, depth=args.depth)
     node.spin()
     start = time.monotonic()
+    if args.wait_for:
+        while node.matched_publishers(people_topic) < args.wait_for and time.monotonic() - start < (args.timeout or 1e9):
+            time.sleep(0.02)
+        print(json.dumps({"ready": node.matched_publishers(people_topic) >= args.wait_for}), flush=True)
     try:
         while not done.is_set() and (not args.timeout or time.monotonic() - start < args.timeout):
             done.wait(0.05)

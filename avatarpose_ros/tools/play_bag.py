@@ -2,9 +2,9 @@
 
     python -m avatarpose_ros.tools.play_bag BAG [--domain N] [--rate R] [--topics T ...] [--loopback]
 
-Each topic is offered with the QoS recorded in the bag (latched /tf_static included). Playback waits
-until every topic's readers we expect have matched (`--wait-for N` subscribers on the first keypoints or
-image topic, up to `--wait` seconds), so a refiner started just before misses nothing.
+Each topic is offered with the QoS recorded in the bag (latched /tf_static included). With `--wait-for N`
+playback first waits (up to `--wait` seconds) until N subscribers matched every camera stream (keypoints,
+images, masks, camera_info), so a refiner started just before misses nothing.
 """
 from __future__ import annotations
 
@@ -32,13 +32,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wait", type=float, default=10.0, help="seconds to wait for them at most")
     p.add_argument("--linger", type=float, default=1.0, help="seconds to stay up after the last message")
     p.add_argument("--loopback", action="store_true", help="DDS on 127.0.0.1 only")
+    p.add_argument("--reliable", action="store_true",
+                   help="offer every topic reliable (lossless to reliable subscribers) instead of the recorded QoS")
     return p
 
 
 def play(bag_path: Path, domain: int, *, rate: float = 1.0, topics: list[str] | None = None, wait_for: int = 0,
-         wait: float = 10.0, linger: float = 1.0, loopback: bool = False) -> int:
+         wait: float = 10.0, linger: float = 1.0, loopback: bool = False, reliable: bool = False) -> int:
     """Publish the bag; returns the number of messages sent."""
-    from ..transports.dds import DdsNode
+    from ..transports.dds_node import DdsNode
     node = DdsNode(domain, loopback=loopback)
     try:
         reader = BagReader(bag_path).open()
@@ -53,8 +55,11 @@ def play(bag_path: Path, domain: int, *, rate: float = 1.0, topics: list[str] | 
         for name in names:
             info = available[name]
             qos = next((q for q in (qos_name_of(p) for p in info.qos) if q), None)
+            if reliable and qos != "static":
+                qos = "reliable"
             node.publisher(name, info.msgtype, qos)
-        main = [t for t in names if t.endswith("/keypoints")] or [t for t in names if "image" in t] or names
+        main = [t for t in names if t.split("/")[-1] in ("keypoints", "image_raw", "compressed", "mask", "camera_info")]
+        main = main or names
         deadline = time.monotonic() + wait
         while wait_for and time.monotonic() < deadline and min(node.matched_subscribers(t) for t in main) < wait_for:
             time.sleep(0.05)
@@ -82,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         sent = play(args.bag, args.domain, rate=args.rate, topics=args.topics, wait_for=args.wait_for,
-                    wait=args.wait, linger=args.linger, loopback=args.loopback)
+                    wait=args.wait, linger=args.linger, loopback=args.loopback,
+                    reliable=args.reliable)
     except RefinerError as exc:
         print(f"refiner play: error: {exc}", file=sys.stderr)
         return 1

@@ -124,7 +124,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                                    typestore=store)
         run.pipeline = pipeline
         with writer:
-            from ..outputs import output_topics
+            from ..topics import output_topics
             for out in output_topics(config).values():
                 writer.add_topic(out.topic, out.msgtype, qos=out.qos)
             inputs = [t for t in pipeline.subscriptions() if t in topics]

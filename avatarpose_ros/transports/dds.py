@@ -1,140 +1,30 @@
 """Plain-DDS transport (cyclonedds), wire-compatible with ROS 2: the refiner on live topics without ROS.
 
-`DdsNode` is a minimal node: a participant, publishers and subscriptions by ROS topic name and type,
-messages as rosbags objects. Received samples are taken on one reader thread (never in DDS listener
-callbacks, where cyclonedds warns of deadlocks) and handed to the subscriber's callback; the refiner's
-callbacks only queue work for the pipeline's worker.
-
-Network: cyclonedds' own configuration (CYCLONEDDS_URI). `loopback=True` confines the node to 127.0.0.1
-(no multicast) for tests and single-machine use.
+The pipeline's inputs are subscriptions of a `DdsNode` (images and camera_info with the sensor_data
+profile, /tf_static latched, the rest reliable), its outputs the node's publishers. DDS callbacks only
+hand messages to the pipeline; the work runs on the pipeline's worker thread.
 """
 from __future__ import annotations
 
 import logging
-import threading
+import os
 import time
-from collections.abc import Callable
 
-from cyclonedds.core import ReadCondition, SampleState, ViewState, InstanceState, WaitSet
-from cyclonedds.domain import Domain, DomainParticipant
-from cyclonedds.pub import DataWriter
-from cyclonedds.sub import DataReader
-from cyclonedds.topic import Topic
-from cyclonedds.util import duration
-
-from avatarpose_core.rosmsg import get_typestore
 from avatarpose_core.rosmsg.qos import default_qos_name
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
-from ..outputs import output_topics
 from ..pipeline import RefinerPipeline
-from .dds_wire import LOOPBACK_XML, carrier_type, dds_topic_name, endpoint_qos, participant_qos
+from ..topics import output_topics
+from .dds_node import DdsNode
 
 log = logging.getLogger(__name__)
-
-
-class DdsNode:
-    """Publish and subscribe ROS 2 messages (rosbags objects) over DDS on `domain`.
-
-    Raises:
-        RefinerError: DDS cannot start (bad domain id, configuration), or a type is unknown.
-    """
-
-    def __init__(self, domain: int = 0, *, loopback: bool = False, typestore=None, distro_hashes: bool = True):
-        self.store = typestore or get_typestore()
-        self.distro_hashes = distro_hashes
-        try:
-            self._domain = Domain(domain, LOOPBACK_XML) if loopback else None
-            self.participant = DomainParticipant(domain, qos=participant_qos())
-        except Exception as exc:
-            raise RefinerError(f"DDS domain {domain}: cannot start a participant: {exc}") from exc
-        self.domain = domain
-        self._topics: dict[str, Topic] = {}
-        self._writers: dict[str, tuple[DataWriter, str]] = {}
-        self._readers: list[tuple[DataReader, str, str, Callable, ReadCondition]] = []
-        self._waitset = WaitSet(self.participant)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.decode_errors = 0
-
-    def _typehash(self, msgtype: str) -> str | None:
-        try:
-            return self.store.hash_rihs01(msgtype)
-        except Exception:  # types of distros without hashes
-            return None
-
-    def _topic(self, topic: str, msgtype: str) -> Topic:
-        if msgtype not in self.store.types:
-            raise RefinerError(f"topic {topic}: message type {msgtype} is not in the typestore")
-        key = dds_topic_name(topic)
-        if key not in self._topics:
-            self._topics[key] = Topic(self.participant, key, carrier_type(msgtype, self.store))
-        return self._topics[key]
-
-    def publisher(self, topic: str, msgtype: str, qos: str | None = None) -> None:
-        """Create the writer of `topic` (QoS profile name; default by topic and type)."""
-        qos = qos or default_qos_name(topic, msgtype)
-        writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=endpoint_qos(qos, self._typehash(msgtype)))
-        self._writers[topic] = (writer, msgtype)
-
-    def publish(self, topic: str, msg, stamp_ns: int | None = None) -> None:
-        writer, msgtype = self._writers[topic]
-        raw = self.store.serialize_cdr(msg, msgtype)
-        writer.write(carrier_type(msgtype, self.store).of(raw), timestamp=stamp_ns)
-
-    def publish_raw(self, topic: str, raw: bytes, stamp_ns: int | None = None) -> None:
-        writer, msgtype = self._writers[topic]
-        writer.write(carrier_type(msgtype, self.store).of(raw), timestamp=stamp_ns)
-
-    def matched_subscribers(self, topic: str) -> int:
-        return len(self._writers[topic][0].get_matched_subscriptions())
-
-    def subscribe(self, topic: str, msgtype: str, callback: Callable[[str, object], None], qos: str | None = None) -> None:
-        """Call `callback(topic, msg)` (on the reader thread) for every message of `topic`."""
-        qos = qos or default_qos_name(topic, msgtype)
-        reader = DataReader(self.participant, self._topic(topic, msgtype), qos=endpoint_qos(qos, self._typehash(msgtype)))
-        condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
-        self._waitset.attach(condition)
-        self._readers.append((reader, topic, msgtype, callback, condition))
-
-    def spin(self) -> None:
-        """Start the reader thread (returns at once)."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._loop, name=f"dds-{self.domain}", daemon=True)
-            self._thread.start()
-
-    def _loop(self) -> None:
-        while not self._stop.is_set():
-            self._waitset.wait(duration(milliseconds=50))
-            for reader, topic, msgtype, callback, _ in self._readers:
-                for sample in reader.take(64):
-                    if not hasattr(sample, "data"):
-                        continue  # an invalid sample (instance state change)
-                    try:
-                        msg = self.store.deserialize_cdr(sample.data, msgtype)
-                    except Exception as exc:
-                        self.decode_errors += 1
-                        log.warning("topic %s: cannot decode a %s sample (%d bytes): %s", topic, msgtype,
-                                    len(sample.data), exc)
-                        continue
-                    try:
-                        callback(topic, msg)
-                    except Exception:
-                        log.exception("topic %s: subscriber callback failed", topic)
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-            self._thread = None
 
 
 def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float | None = None,
             loopback: bool = False, idle_exit: float | None = None) -> int:
     """The refiner live on DDS until Ctrl-C, `duration` seconds, or `idle_exit` seconds without input after
     the first message. Returns the process exit code."""
-    import os
     domain = int(os.environ.get("ROS_DOMAIN_ID", 0)) if domain is None else domain
     if not config.cameras:
         raise RefinerError("--dds needs the camera namespaces: --cameras cam0,cam1,... (or `cameras` in --config)")
@@ -150,14 +40,20 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
         pipeline.feed(topic, msg)
 
     for topic, msgtype in pipeline.subscriptions().items():
-        node.subscribe(topic, msgtype, on_message)
+        qos = default_qos_name(topic, msgtype)
+        qos = config.sensor_qos if qos == "sensor_data" else qos
+        node.subscribe(topic, msgtype, on_message, qos=qos, depth=max(config.queue_size, 10))
     node.spin()
     log.info("refiner on DDS domain %d: cameras %s, stage %s; outputs %s", domain, ", ".join(config.cameras),
              config.stage, ", ".join(t.topic for t in output_topics(config).values()))
     start = time.monotonic()
+    people_topic, subscribers = output_topics(config)["people"].topic, 0
     try:
         while duration is None or time.monotonic() - start < duration:
             time.sleep(0.05)
+            if (matched := node.matched_subscribers(people_topic)) != subscribers:
+                subscribers = matched
+                log.info("%s: %d subscriber(s) matched", people_topic, matched)
             if pipeline.worker.error is not None:
                 raise pipeline.worker.error
             if idle_exit is not None and last_input[0] and time.monotonic() - last_input[0] > idle_exit:

@@ -127,14 +127,14 @@ def carrier_type(msgtype: str, store: Typestore | None = None) -> type:
     return _idl_struct(store or get_typestore(), msgtype, True)
 
 
-def endpoint_qos(profile: str, typehash: str | None) -> Qos:
+def endpoint_qos(profile: str, typehash: str | None, depth: int | None = None) -> Qos:
     """cyclonedds QoS of a ROS 2 profile name ("sensor_data", "reliable", "static"), XCDR1, with the
-    typehash user data ROS 2 (Iron+) puts on endpoints."""
+    typehash user data ROS 2 (Iron+) puts on endpoints; `depth` overrides the profile's history depth."""
     ros = QOS_PROFILES[profile]
     reliable = ros.reliability.name == "RELIABLE"
     policies = [
         Policy.Reliability.Reliable(duration(milliseconds=100)) if reliable else Policy.Reliability.BestEffort,
-        Policy.History.KeepLast(int(ros.depth)),
+        Policy.History.KeepLast(int(depth or ros.depth)),
         Policy.Durability.TransientLocal if ros.durability.name == "TRANSIENT_LOCAL" else Policy.Durability.Volatile,
         Policy.DataRepresentation(use_cdrv0_representation=True),
     ]

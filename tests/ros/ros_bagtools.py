@@ -29,3 +29,12 @@ def rewrite_bag(src: Path, dst: Path, edit: Edit, *, reorder: Callable[[list], l
 
 def keep(topic, stamp, msg):
     yield topic, stamp, msg
+
+
+def keypoints_only(edit: Edit) -> Edit:
+    """`edit`, with images and masks dropped (a small, fast bag for tests that need no pixels)."""
+    def wrapped(topic, stamp, msg):
+        if topic.endswith("/image_raw") or topic.endswith("/mask"):
+            return []
+        return edit(topic, stamp, msg)
+    return wrapped

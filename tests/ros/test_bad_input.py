@@ -10,7 +10,7 @@ from avatarpose_ros.config import RefinerConfig
 from avatarpose_ros.errors import RefinerError
 from avatarpose_ros.transports.bag import run_bag
 
-from ros_bagtools import keep, rewrite_bag
+from ros_bagtools import keep, keypoints_only, rewrite_bag
 
 FAST = RefinerConfig(preset="joints", window=16, stride=16)
 FRAMES = 16
@@ -27,7 +27,8 @@ def bag_stamps(bag_path, topic="/cam0/keypoints"):
 
 
 def test_a_missing_topic_leaves_its_camera_out_and_says_so(sample_bag, tmp_path):
-    bad = rewrite_bag(sample_bag, tmp_path / "bad", lambda t, s, m: [] if t == "/cam2/keypoints" else keep(t, s, m))
+    bad = rewrite_bag(sample_bag, tmp_path / "bad",
+                      keypoints_only(lambda t, s, m: [] if t == "/cam2/keypoints" else keep(t, s, m)))
     run = run_bag(bad, tmp_path / "out", FAST, progress=False)
     assert run.cameras == ["cam0", "cam1", "cam3"]
     assert any("/cam2/keypoints not in the bag" in w and "cam2 left out" in w for w in run.warnings)
@@ -38,7 +39,7 @@ def test_a_missing_topic_leaves_its_camera_out_and_says_so(sample_bag, tmp_path)
 def test_a_camera_that_stops_mid_run_is_dropped_and_the_others_go_on(sample_bag, tmp_path):
     stop = bag_stamps(sample_bag)[6]
     bad = rewrite_bag(sample_bag, tmp_path / "bad",
-                      lambda t, s, m: [] if t.startswith("/cam1/") and s >= stop else keep(t, s, m))
+                      keypoints_only(lambda t, s, m: [] if t.startswith("/cam1/") and s >= stop else keep(t, s, m)))
     run = run_bag(bad, tmp_path / "out", FAST.replace(camera_timeout=0.1), progress=False)
     assert run.pipeline.stats.stopped_cameras == {"cam1": bag_stamps(sample_bag)[5]}
     assert any("camera cam1 stopped" in w and "cam0, cam2, cam3" in w for w in run.warnings)
@@ -50,7 +51,7 @@ def test_a_camera_that_stops_mid_run_is_dropped_and_the_others_go_on(sample_bag,
 def test_a_camera_silent_at_the_very_end_is_dropped_when_the_bag_ends(sample_bag, tmp_path):
     last = bag_stamps(sample_bag)[-3]
     bad = rewrite_bag(sample_bag, tmp_path / "bad",
-                      lambda t, s, m: [] if t.startswith("/cam3/") and s >= last else keep(t, s, m))
+                      keypoints_only(lambda t, s, m: [] if t.startswith("/cam3/") and s >= last else keep(t, s, m)))
     run = run_bag(bad, tmp_path / "out", FAST, progress=False)
     assert "cam3" in run.pipeline.stats.stopped_cameras
     assert people_stamps(run.output) == bag_stamps(sample_bag)
@@ -118,7 +119,7 @@ def test_stamps_out_of_order_are_dropped_with_a_count(sample_bag, tmp_path):
         head = [m for m in rest if m[1] < stamps[6]]
         return head + seven + six + [m for m in rest if m[1] > stamps[7]]
 
-    run = run_bag(rewrite_bag(sample_bag, tmp_path / "bad", keep, reorder=swap_frames), tmp_path / "out", FAST,
+    run = run_bag(rewrite_bag(sample_bag, tmp_path / "bad", keypoints_only(keep), reorder=swap_frames), tmp_path / "out", FAST,
                   progress=False)
     assert run.pipeline.stats.out_of_order == 1
     assert any("1 frames out of stamp order dropped" in w for w in run.warnings)
