@@ -2,7 +2,7 @@
 
 The grid is a cube of `resolution^3` cells centred on the rest body; the root frame moves rigidly with
 the pelvis, so one grid serves every frame of a window (it holds the union over the window's poses).
-It starts as the cells within `init_margin` of the posed bodies and is refreshed from the field during
+It starts as the cells near the posed bodies (with an empty cache) and is refreshed from the field during
 training as in the release: cache = max(decay * cache, sigma); occ = 1 - exp(-density_scale * cache);
 3^3 max-pool; occupied where occ > min(mean(occ), threshold); only the largest connected component is
 kept. Cells never near the body stay empty (the deformer gives them zero density anyway).
@@ -118,10 +118,8 @@ class OccupancyGrid(torch.nn.Module):
         for v in vertices_root:
             support |= self.near_cells(v)
         self.support.copy_(self.support | support)
+        # New cells start occupied with an empty cache: the first update decides them from the field.
         self.occupied.copy_(self.occupied | support)
-        # A density above 1/density_scale keeps a fresh cell occupied until the field says otherwise.
-        self.cache.copy_(torch.where(support & (self.cache == 0), torch.full_like(self.cache, 1.0 / self.config.density_scale),
-                                     self.cache))
 
     def update(self, sigma: torch.Tensor) -> None:
         """Refresh from densities (R^3,) evaluated in each cell (0 where unknown or invalid)."""

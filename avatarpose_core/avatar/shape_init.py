@@ -1,10 +1,12 @@
-"""Start a canonical field with the body's shape: densities fitted to inside/outside the canonical mesh.
+"""Start a canonical field with the body's shape and the observed colours: densities fitted to
+inside/outside the canonical mesh, colours to the mean colour each vertex shows in the training views.
 
 A fresh field is a uniform fog, so every sample near the body is evaluated (nothing is opaque, nothing
 can be culled) and colours learn slowly through it. A few hundred cheap density-only steps against the
 canonical body mesh give an opaque body from the first training step, so the two-pass renderer culls the
 samples behind the surface. Inside/outside uses the normal of the nearest vertex (exact enough within the
-deformer's 5 cm shell, where the field is ever queried).
+deformer's 5 cm shell, where the field is ever queried). The vertex colours give a coarse texture
+(vertex spacing ~2 cm) that photometric training then refines, instead of learning it from grey.
 """
 from __future__ import annotations
 
@@ -27,46 +29,58 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
-def inside_labels(points: np.ndarray, vertices: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(N,) bool: points (N, 3) behind the tangent plane of their nearest vertex (inside the body)."""
+def inside_labels(points: np.ndarray, vertices: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) bool: points (N, 3) behind the tangent plane of their nearest vertex (inside the body), and
+    that nearest vertex (N,)."""
     _, idx = cKDTree(vertices).query(points)
-    return np.einsum("ij,ij->i", points - vertices[idx], normals[idx]) < 0
+    return np.einsum("ij,ij->i", points - vertices[idx], normals[idx]) < 0, idx
 
 
-def fit_density_to_mesh(field: torch.nn.Module, vertices: torch.Tensor, faces: torch.Tensor, steps: int,
-                        shell: float = 0.05, batch: int = 8192,
-                        lr: float = 1e-2, seed: int = 0) -> float:
-    """Fit `field.density` so that 1 cm of the inside of the mesh is opaque and the outside empty, at
-    points within about `shell` metres of the surface.
+def fit_field_to_body(field: torch.nn.Module, vertices: torch.Tensor, faces: torch.Tensor, steps: int,
+                      colours: np.ndarray | None = None, seen: np.ndarray | None = None, shell: float = 0.05,
+                      batch: int = 2048, lr: float = 1e-2, density_weight: float = 10.0, seed: int = 0) -> float:
+    """Fit the field to the canonical body: 1 cm of the inside opaque and the outside empty at points
+    within about `shell` metres of the surface, and (if given) the colour of the nearest vertex.
 
     Args:
-        field: a field with `density(x (N, 3)) -> (N,)` and parameters (trained in place).
+        field: a field with `density(x)` and `forward(x) -> (sigma, rgb)` (trained in place).
         vertices: (V, 3) canonical mesh; faces: (F, 3).
-        steps: Adam steps (density MLP and encoding only see the gradient).
+        steps: Adam steps; density_weight: weight of the inside/outside term against the colour term
+            (they share the hash grid, and the shape matters more).
+        colours: (V, 3) vertex colours in [0, 1] (e.g. `views.mean_vertex_colours`); seen: (V,) bool,
+            vertices without an observed colour get no colour loss.
     Returns:
-        the fraction of correctly classified points of the last batch.
+        the fraction of correctly classified (inside/outside) points of the last batch.
     """
     v = vertices.detach().cpu().double().numpy()
     normals = vertex_normals(v, faces.cpu().numpy().astype(np.int64))
     rng = np.random.default_rng(seed)
     count = batch * 4
     points = v[rng.integers(len(v), size=count)] + rng.normal(scale=shell / 2, size=(count, 3))
-    labels = inside_labels(points, v, normals)
+    labels, nearest = inside_labels(points, v, normals)
     x = torch.as_tensor(points, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
+    if colours is not None:
+        c = torch.as_tensor(colours[nearest], dtype=torch.float32)
+        w = torch.as_tensor((seen[nearest] if seen is not None else np.ones(count, bool)), dtype=torch.float32)
     params = [p for p in field.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr, betas=(0.9, 0.99), eps=1e-15)
     gen = torch.Generator().manual_seed(seed)
     accuracy = 0.0
     for _ in range(steps):
         pick = torch.randint(count, (batch,), generator=gen)
-        sigma = field.density(x[pick])
+        if colours is None:
+            sigma, rgb = field.density(x[pick]), None
+        else:
+            sigma, rgb = field(x[pick])
         alpha = 1.0 - torch.exp(-torch.relu(sigma) * 0.01)  # opacity of 1 cm: ~1 inside, ~0 outside
         target = y[pick]
-        loss = ((alpha - target) ** 2).mean()
+        loss = density_weight * ((alpha - target) ** 2).mean()
+        if rgb is not None:
+            loss = loss + (w[pick, None] * (rgb - c[pick]) ** 2).sum() / w[pick].sum().clamp_min(1.0)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         accuracy = float(((alpha > 0.5) == (target > 0.5)).float().mean())
-    logger.debug("density init: %d steps, accuracy %.3f", steps, accuracy)
+    logger.debug("field init: %d steps, inside/outside accuracy %.3f", steps, accuracy)
     return accuracy

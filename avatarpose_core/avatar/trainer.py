@@ -3,7 +3,8 @@
 Every step renders patches inside the union mask (plus uniform rays in the people's box, which teach
 empty space) from a few random (frame, camera) views with the layered renderer and minimises
 Huber colour + opacity-vs-mask + layer entropy + hard-surface terms + density outside the occupancy
-grid. Adam (lr 1e-3, betas (0.9, 0.99), eps 1e-15) with polynomial decay (1 - k/K)^1.5, as the release.
+grid. Adam (lr 1e-3, betas (0.9, 0.99), eps 1e-15) with polynomial decay (1 - k/K)^1.5, as the release;
+with a time budget the decay runs over whichever of steps or time is further along.
 The avatars are kept in `AvatarTrainer.avatars` (track id -> PersonAvatar) so a later window, or the
 next avatar block of the alternating optimisation, warm-starts from them.
 """
@@ -26,8 +27,9 @@ from avatarpose_core.avatar.occupancy import OccupancyConfig
 from avatarpose_core.avatar.person import AvatarConfig, PersonAvatar
 from avatarpose_core.avatar.renderer import LayeredRenderer, RendererConfig
 from avatarpose_core.avatar.sampler import SamplerConfig
-from avatarpose_core.avatar.shape_init import fit_density_to_mesh
-from avatarpose_core.avatar.views import build_views, frame_bodies, sample_box_pixels, sample_patches
+from avatarpose_core.avatar.shape_init import fit_field_to_body
+from avatarpose_core.avatar.views import (build_views, frame_bodies, mean_vertex_colours, sample_box_pixels,
+                                          sample_patches)
 from avatarpose_core.capture import MultiViewFrame
 from avatarpose_core.people import PeopleFrame
 
@@ -65,7 +67,7 @@ class AvatarTrainerConfig:
     adam_eps: float = 1e-15
     decay_power: float = 1.5
     occupancy_update_every: int = 20
-    density_init_steps: int = 0
+    field_init_steps: int = 0
     occupancy_warmup: int = 100
     time_limit_s: float | None = None
     seed: int = 0
@@ -80,14 +82,15 @@ class AvatarTrainerConfig:
 
 PRESETS: dict[str, AvatarTrainerConfig] = {
     "release": AvatarTrainerConfig(iterations=20000),
-    # CPU: a smaller table and fewer levels (the finest levels of the release are finer than the
-    # synthetic 256x192 views resolve), 1 cm steps, smaller patches, and more views per step.
+    # CPU (2 cores, 120 s): 8 levels (finest ~7 mm in the canonical cube, the 256x192 views resolve ~1.6
+    # cm) and a 2^16 table; 1 cm steps; one view of small patches per step and lr 1e-2 (more, cheaper
+    # steps converge faster in a short budget); fields start from the body mesh and its vertex colours.
     "cpu_fast": AvatarTrainerConfig(
-        avatar=AvatarConfig(field=FieldConfig(encoding=HashGridConfig(levels=12, log2_hashmap_size=16)),
-                            occupancy=OccupancyConfig(resolution=96)),
+        avatar=AvatarConfig(field=FieldConfig(encoding=HashGridConfig(levels=8, log2_hashmap_size=16)),
+                            occupancy=OccupancyConfig()),
         renderer=RendererConfig(sampler=SamplerConfig(min_step=0.01, max_samples=128)),
-        iterations=600, views_per_step=2, patches_per_person=4, patch_size=12, box_rays=128,
-        occupancy_update_every=25, occupancy_warmup=1, density_init_steps=100, time_limit_s=120.0,
+        iterations=2000, views_per_step=1, patches_per_person=4, patch_size=12, box_rays=128, lr=1e-2,
+        occupancy_update_every=25, occupancy_warmup=1, field_init_steps=80, time_limit_s=120.0,
     ),
 }
 
@@ -101,7 +104,7 @@ class AvatarFitStats:
     last_losses: dict[str, float]
 
 
-def polynomial_decay(step: int, total: int, power: float) -> float:
+def polynomial_decay(step: float, total: float, power: float) -> float:
     """Learning-rate factor (1 - step/total)^power, floored at 0."""
     return max(0.0, 1.0 - step / max(total, 1)) ** power
 
@@ -116,28 +119,40 @@ class AvatarTrainer:
         self.avatars: dict[int, PersonAvatar] = dict(avatars or {})
         self.renderer = LayeredRenderer(config.renderer)
 
-    def _ensure_avatars(self, people: Sequence[PeopleFrame], generator: torch.Generator) -> list[int]:
+    def _ensure_avatars(self, people: Sequence[PeopleFrame], generator: torch.Generator) -> tuple[list[int], list[int]]:
+        """Create avatars for new track ids; returns all track ids (sorted) and the new ones."""
         track_ids = sorted({p.track_id for frame in people for p in frame.people})
+        new = []
         for tid in track_ids:
             if tid not in self.avatars:
                 first = next(p for frame in people for p in frame.people if p.track_id == tid)
-                betas = torch.as_tensor(first.betas, dtype=torch.float32)
-                avatar = PersonAvatar.create(self.body_model, betas, self.config.avatar, generator)
-                self._init_density(avatar, betas)
-                self.avatars[tid] = avatar
-        return track_ids
+                betas = torch.as_tensor(first.betas[: int(getattr(self.body_model, "num_betas", 10))],
+                                        dtype=torch.float32)
+                self.avatars[tid] = PersonAvatar.create(self.body_model, betas, self.config.avatar, generator)
+                new.append(tid)
+        return track_ids, new
 
-    def _init_density(self, avatar: PersonAvatar, betas: torch.Tensor) -> None:
-        """Shape a fresh field like the canonical body (`shape_init`), if configured and the body has faces."""
-        steps = self.config.density_init_steps
+    def _init_fields(self, track_ids: list[int], new: list[int], people: Sequence[PeopleFrame], views,
+                     bodies) -> None:
+        """Fit fresh fields to the canonical body shape and the vertex colours seen in the training views
+        (`shape_init`), if configured and the body model has faces."""
+        steps = self.config.field_init_steps
         faces = getattr(self.body_model, "faces", None)
-        if steps <= 0 or faces is None or len(faces) == 0:
+        if steps <= 0 or not new or faces is None or len(faces) == 0:
             return
-        with torch.no_grad():
-            canon = canonical_vertices(self.body_model, betas.reshape(1, -1), self.config.avatar.deformer.hip_angle)[0]
-        accuracy = fit_density_to_mesh(avatar.field, canon, torch.as_tensor(faces), steps, seed=self.config.seed)
-        logger.info("avatar density initialised from the body mesh (%d steps, %.1f%% inside/outside correct)",
-                    steps, 100 * accuracy)
+        colours, seen = mean_vertex_colours(views, bodies)
+        for tid in new:
+            p = track_ids.index(tid)
+            first = next(q for frame in people for q in frame.people if q.track_id == tid)
+            betas = torch.as_tensor(first.betas[: int(getattr(self.body_model, "num_betas", 10))],
+                                    dtype=torch.float32).reshape(1, -1)
+            with torch.no_grad():
+                canon = canonical_vertices(self.body_model, betas, self.config.avatar.deformer.hip_angle)[0]
+            accuracy = fit_field_to_body(self.avatars[tid].field, canon, torch.as_tensor(faces), steps,
+                                         colours[p], seen[p], seed=self.config.seed)
+            logger.info("avatar %d initialised from the body mesh and %.0f%% of its vertices' colours "
+                        "(%d steps, %.1f%% inside/outside correct)", tid, 100 * seen[p].mean(), steps,
+                        100 * accuracy)
 
     def fit(self, frames: Sequence[MultiViewFrame], people: Sequence[PeopleFrame],
             cameras: Sequence[str] | None = None, progress: bool = True,
@@ -157,27 +172,30 @@ class AvatarTrainer:
         cfg = self.config
         gen = torch.Generator().manual_seed(cfg.seed)
         setup_start = time.perf_counter()
-        track_ids = self._ensure_avatars(people, gen)
+        track_ids, new = self._ensure_avatars(people, gen)
         avatars = [self.avatars[t] for t in track_ids]
         bodies = frame_bodies(self.body_model, people, track_ids, cfg.avatar.deformer.hip_angle)
         views = build_views(frames, cameras)
+        self._init_fields(track_ids, new, people, views, bodies)
         for p, avatar in enumerate(avatars):
             avatar.init_occupancy([frame[p] for frame in bodies], per_frame=True)
         params = [q for a in avatars for q in a.field.parameters()]
         optimizer = torch.optim.Adam(params, lr=cfg.lr, betas=cfg.adam_betas, eps=cfg.adam_eps,
                                      fused=params[0].device.type in ("cpu", "cuda"))
-        schedule = torch.optim.lr_scheduler.LambdaLR(
-            optimizer, lambda k: polynomial_decay(k, cfg.iterations, cfg.decay_power))
         background = torch.tensor(cfg.renderer.background)
         elapsed, step, terms = time.perf_counter() - setup_start, 0, {}  # set-up counts as training time
         bar = tqdm(total=cfg.iterations, disable=not progress, desc="avatars", leave=False)
         for step in range(1, cfg.iterations + 1):
             start = time.perf_counter()
+            done = step / cfg.iterations
+            if cfg.time_limit_s:
+                done = max(done, elapsed / cfg.time_limit_s)
+            for group in optimizer.param_groups:  # polynomial decay over steps or the time budget
+                group["lr"] = cfg.lr * polynomial_decay(done, 1.0, cfg.decay_power)
             optimizer.zero_grad(set_to_none=True)
             total, terms = self._step_loss(views, bodies, avatars, background, gen)
             total.backward()
             optimizer.step()
-            schedule.step()
             if step == cfg.occupancy_warmup or (step > cfg.occupancy_warmup and step % cfg.occupancy_update_every == 0):
                 for p, avatar in enumerate(avatars):
                     avatar.update_occupancy([frame[p] for frame in bodies], gen)

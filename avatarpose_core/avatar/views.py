@@ -7,23 +7,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
+import cv2
 import numpy as np
 import torch
 
 from avatarpose_core.avatar.deformer import PosedBody, SkinnedBody, pose_bodies
 from avatarpose_core.avatar.errors import AvatarError
 from avatarpose_core.avatar.sampler import camera_pixel_rays
+from avatarpose_core.cameras import Camera
 from avatarpose_core.capture import MultiViewFrame
 from avatarpose_core.people import PeopleFrame
 
 
 @dataclass
 class TrainingView:
-    """One camera at one frame: rgb (H*W, 3) in [0, 1], mask (H*W,) in {0, 1}, rays (H*W, 3) x 2, and
-    `mask_pixels` (M,) flat indices inside the mask."""
+    """One camera at one frame: its calibration, rgb (H*W, 3) in [0, 1], mask (H*W,) in {0, 1}, rays
+    (H*W, 3) x 2, and `mask_pixels` (M,) flat indices inside the mask."""
 
     frame: int
     camera: str
+    calibration: Camera
     width: int
     height: int
     rgb: torch.Tensor
@@ -48,7 +51,7 @@ def build_views(frames: Sequence[MultiViewFrame], cameras: Sequence[str] | None 
             cam = view.camera
             rgb = torch.as_tensor(view.image, device=device).reshape(-1, 3).float() / 255.0
             mask = torch.as_tensor(view.mask > 127, device=device).reshape(-1).float()
-            views.append(TrainingView(f, name, cam.width, cam.height, rgb, mask, *rays[name],
+            views.append(TrainingView(f, name, cam, cam.width, cam.height, rgb, mask, *rays[name],
                                       torch.nonzero(mask > 0, as_tuple=True)[0]))
     return views
 
@@ -103,3 +106,53 @@ def sample_box_pixels(view: TrainingView, count: int, generator: torch.Generator
     r = torch.randint(r0, r1 + 1, (count,), generator=generator)
     c = torch.randint(c0, c1 + 1, (count,), generator=generator)
     return r * view.width + c
+
+
+def visible_vertex_colours(vertices: Sequence[np.ndarray], view: TrainingView, tolerance: float = 0.02,
+                           splat: int = 1) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Colours of the vertices seen by one view, with occlusion between people.
+
+    A point z-buffer of all people's vertices (each splatted over (2 splat + 1)^2 pixels) decides
+    visibility: a vertex is seen if it is within `tolerance` metres of the nearest depth at its pixel
+    and inside the mask.
+    Args:
+        vertices: per person (V_p, 3) world vertices of this view's frame.
+    Returns:
+        per person colours (V_p, 3) float in [0, 1] and seen (V_p,) bool.
+    """
+    cam = view.calibration
+    sizes = [len(v) for v in vertices]
+    X = np.concatenate(vertices)
+    z = cam.depth(X)
+    uv = np.round(cam.project(X)).astype(np.int64)
+    inside = (z > 0.05) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+    pix = np.where(inside, uv[:, 1] * cam.width + uv[:, 0], 0)
+    zbuf = np.full(cam.width * cam.height, np.inf, dtype=np.float32)
+    np.minimum.at(zbuf, pix[inside], z[inside].astype(np.float32))
+    k = 2 * splat + 1
+    zmin = cv2.erode(zbuf.reshape(cam.height, cam.width), np.ones((k, k), np.uint8)).reshape(-1)
+    mask = view.mask.cpu().numpy() > 0
+    seen = inside & (z <= zmin[pix] + tolerance) & mask[pix]
+    colours = view.rgb.cpu().numpy()[pix]
+    out_c, out_s, start = [], [], 0
+    for n in sizes:
+        out_c.append(colours[start:start + n])
+        out_s.append(seen[start:start + n])
+        start += n
+    return out_c, out_s
+
+
+def mean_vertex_colours(views: Sequence[TrainingView], bodies: Sequence[Sequence[PosedBody]]
+                        ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per person the mean colour (V, 3) of each vertex over every view that sees it, and seen (V,)."""
+    sums = counts = None
+    for view in views:
+        verts = [b.vertices.detach().cpu().double().numpy() for b in bodies[view.frame]]
+        colours, seen = visible_vertex_colours(verts, view)
+        if sums is None:
+            sums = [np.zeros((len(v), 3)) for v in verts]
+            counts = [np.zeros(len(v)) for v in verts]
+        for p in range(len(verts)):
+            sums[p][seen[p]] += colours[p][seen[p]]
+            counts[p] += seen[p]
+    return ([s / np.maximum(c, 1)[:, None] for s, c in zip(sums, counts)], [c > 0 for c in counts])
