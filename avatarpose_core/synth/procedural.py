@@ -37,7 +37,7 @@ class ProceduralConfig:
 
     sway_deg: float = 6.0  # the pair turning together, peak
     spine_sway_deg: float = 2.0
-    ik_iterations: int = 100
+    ik_iterations: int = 150
     penetration_tolerance_m: float = 0.015
     bystander_radius_m: tuple[float, float] = (1.6, 2.4)
     walk_speed_mps: float = 0.9
@@ -213,7 +213,7 @@ def solve_arms(scene: _Scene, poses: np.ndarray, transl: np.ndarray, targets: di
             loss = loss + 10.0 * (inside ** 2).sum()
         if len(arm_points) == 2:  # the two people's arms must not cross through each other
             gap = torch.cdist(arm_points[0], arm_points[1])
-            loss = loss + 10.0 * (torch.relu(2 * arm_radius - gap) ** 2).sum()
+            loss = loss + 10.0 * (torch.relu(1.4 * arm_radius - gap) ** 2).sum()
         loss.backward()
         optimiser.step()
     return (pose0 + delta * free)[:, 0].detach().double().numpy()
@@ -264,7 +264,8 @@ def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations:
     for margin in (0.0, 0.03, 0.06, 0.09):  # open the arms until they no longer cut into the partner
         targets = _arm_targets(name, joints, scene.torso[:2], left, back, margin)
         avoid = {p: body_ellipsoids(scene, joints[1 - p], 1 - p, left[1 - p], back[1 - p]) for p in range(2)}
-        posed = solve_arms(scene, key, transl, targets, iterations, avoid)
+        start = key if name == "arm_over_shoulder" else _reaching_start(key, targets)
+        posed = solve_arms(scene, start, transl, targets, iterations, avoid)
         f = lambda v: torch.as_tensor(v, dtype=torch.float32)  # noqa: E731
         with torch.no_grad():
             verts = scene.model(f(scene.betas[:2]), f(posed[:, 0]), f(posed[:, 1:].reshape(2, 69)),
@@ -275,6 +276,18 @@ def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations:
     log.debug("%s: arms placed with margin %.2f m, key-pose interpenetration %.1f mm", name, margin,
               1000 * depth)
     return posed, headings, pelvis
+
+
+def _reaching_start(key: np.ndarray, targets: dict) -> np.ndarray:
+    """The key poses with every arm that has a target spread wide and forward, elbow a little bent:
+    from there the IK wraps arms round the partner from outside instead of through them."""
+    start = key.copy()
+    for person, joint in targets:
+        sign = 1.0 if joint in (16, 18, 20) else -1.0  # left arm: +x at rest
+        start[person, 16 if sign > 0 else 17] = (Rotation.from_euler("y", -sign * 45, degrees=True)
+                                                 * Rotation.from_euler("z", -sign * 25, degrees=True)).as_rotvec()
+        start[person, 18 if sign > 0 else 19] = _rv("y", -sign * 30)
+    return start
 
 
 def _arm_targets(name: str, joints: np.ndarray, torso: list[Torso], left: list, back: list,
@@ -290,22 +303,17 @@ def _arm_targets(name: str, joints: np.ndarray, torso: list[Torso], left: list, 
             shoulder = joints[1, 17 if side > 0 else 16]  # B's shoulder on that side
             targets[(0, elbow)] = shoulder + across * (0.06 + m) + back[1] * 0.04 + up * 0.10
             targets[(0, wrist)] = joints[1, 9] + across * 0.07 + back[1] * (tb.chest_back + 0.05 + m) + up * 0.10
-            across_b = side * left[1]
-            targets[(1, elbow)] = joints[0, 3] + across_b * (ta.waist_half_width + 0.07 + m)
-            targets[(1, wrist)] = joints[0, 3] + across_b * 0.05 + back[0] * (ta.waist_back + 0.05 + m)
+            across_b = side * left[1]  # B's wrists behind A's mid back; the elbows go where they fit
+            targets[(1, wrist)] = joints[0, 6] + across_b * 0.06 + back[0] * (ta.waist_back + 0.05 + m)
     elif name == "arm_over_shoulder":
-        targets[(0, 19)] = joints[1, 12] + back[1] * (0.09 + m) + up * (0.03 + m)  # A's right elbow behind B's neck
         targets[(0, 21)] = joints[1, 17] + up * (0.035 + m) + back[1] * 0.02  # A's right hand on B's far shoulder
-        targets[(1, 18)] = joints[0, 3] + back[0] * (ta.waist_back + 0.06 + m) + left[0] * -0.02  # B's left arm
-        targets[(1, 20)] = joints[0, 3] + back[0] * (ta.waist_back + 0.04 + m) + left[0] * (ta.waist_half_width * 0.6)
+        targets[(1, 20)] = joints[0, 6] + back[0] * (ta.waist_back + 0.04 + m) + left[0] * (ta.waist_half_width * 0.6)
     else:  # dance hold: A's right hand on B's left shoulder blade, B's left hand on A's right shoulder
-        targets[(0, 19)] = joints[1, 9] + left[1] * (tb.chest_half_width + 0.08 + m) - up * 0.05
         targets[(0, 21)] = joints[1, 9] + left[1] * 0.08 + back[1] * (tb.chest_back + 0.04 + m)
-        targets[(1, 20)] = joints[0, 17] + up * (0.07 + m)
-        targets[(1, 18)] = joints[0, 17] + back[1] * 0.15 - up * 0.12 - left[0] * 0.05
+        targets[(1, 20)] = joints[0, 17] + up * (0.09 + m) - left[0] * 0.03
         joined = 0.5 * (joints[0, 16] + joints[1, 17]) + left[0] * 0.32 + up * 0.05
-        targets[(0, 20)] = joined - x * 0.045
-        targets[(1, 21)] = joined + x * 0.045
+        targets[(0, 20)] = joined - x * 0.06
+        targets[(1, 21)] = joined + x * 0.06
         targets[(0, 18)] = joints[0, 16] + left[0] * 0.2 - up * 0.15 + x * 0.02
         targets[(1, 19)] = joints[1, 17] + left[0] * 0.2 - up * 0.15 - x * 0.02
     return targets
