@@ -9,10 +9,11 @@ SMPL is fitted to each person's joints over the window; shapes of known people s
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from avatarpose_core.body import load_body_model
 from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.capture.frames import MultiViewFrame
 from avatarpose_core.init.association import ViewGeometry, anchor_costs
@@ -53,7 +54,6 @@ class Initialiser:
         self.names = list(cameras)
         self.config = config
         if config.fit_smpl and body_model is None:
-            from avatarpose_core.body import load_body_model
             body_model = load_body_model()
         self.body_model = body_model
         self.geometry = ViewGeometry.from_cameras([cameras[n] for n in self.names])
@@ -153,9 +153,7 @@ class Initialiser:
             X = seq.joints[rows]
             W = np.isfinite(X).all(-1).astype(np.float64)
             betas = np.stack([self.betas[int(seq.track_ids[t])] for t in rows]) if fixed else None
-            cfg = self.config.smpl_fit
-            if fixed:
-                cfg = SMPLFitConfig(**{**cfg.__dict__, "fit_shape": False})
+            cfg = replace(self.config.smpl_fit, fit_shape=False) if fixed else self.config.smpl_fit
             fit = fit_smpl_to_joints(self.body_model, X, W, self.skeleton, cfg, betas=betas)
             if self.config.refine_2d:
                 fit = fit_smpl_to_2d(self.body_model, [self.cameras[n] for n in self.names],
