@@ -146,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     except RefinerError as exc:
         print(f"refiner: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("refiner: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
