@@ -23,7 +23,7 @@ class RefineConfig:
     iterations: int = 120
     learning_rate: float = 0.01
     pose_prior_weight: float = 1e-3  # squared radians from the transferred rotations
-    contact_weight: float = 1.0  # inter-person offsets of touching joints
+    contact_weight: float = 0.3  # inter-person offsets of touching joints (see RetargetConfig)
     smooth_weight: float = 0.1  # squared joint acceleration (m / frame^2)
 
 

@@ -21,14 +21,14 @@ from scipy.spatial.transform import Rotation
 from .contact import MeshProbe, pair_penetration, probe_penetration, separate_people
 from .motion_refine import posed_joints
 from .motion_types import Motion, MotionError, PersonMotion
-from .pose_transfer import BVH_TO_WORLD
+from .procedural_poses import (Torso, body_ellipsoids, global_orient, measure_torso, reaching_start, standing_pose,
+                               sway, walking_pose, _rv)
 from .retarget import RetargetConfig, _model, motion_vertices, sample_betas
 
 log = logging.getLogger(__name__)
 
 PROCEDURAL_MOTIONS = ("hug", "arm_over_shoulder", "dance_hold")
 ARM_JOINTS = (13, 14, 16, 17, 18, 19)
-TORSO_JOINTS = (3, 6, 9)
 
 
 @dataclass(frozen=True)
@@ -41,64 +41,6 @@ class ProceduralConfig:
     penetration_tolerance_m: float = 0.015
     bystander_radius_m: tuple[float, float] = (1.6, 2.4)
     walk_speed_mps: float = 0.9
-
-
-def _rv(axis: str, degrees: float) -> np.ndarray:
-    return Rotation.from_euler(axis, degrees, degrees=True).as_rotvec()
-
-
-def standing_pose(rng: np.random.Generator) -> np.ndarray:
-    """A relaxed standing pose (24, 3): arms down, elbows and knees a little bent (canonical frame)."""
-    pose = np.zeros((24, 3))
-    pose[16] = _rv("z", -72 + rng.normal(0, 3))  # left arm down (it points +x at rest)
-    pose[17] = _rv("z", 72 + rng.normal(0, 3))
-    pose[18], pose[19] = _rv("y", -12), _rv("y", 12)  # forearms slightly forward
-    pose[1], pose[2] = _rv("x", -4), _rv("x", -4)
-    pose[4], pose[5] = _rv("x", 6), _rv("x", 6)
-    return pose
-
-
-def walking_pose(phase: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Walking poses (T, 24, 3) at gait phase (T,) radians: hips swing, knees bend, arms swing opposite."""
-    base = standing_pose(rng)
-    poses = np.repeat(base[None], len(phase), axis=0)
-    s = np.sin(phase)
-    for t in range(len(phase)):
-        poses[t, 1], poses[t, 2] = _rv("x", -22 * s[t]), _rv("x", 22 * s[t])
-        poses[t, 4], poses[t, 5] = _rv("x", 25 * max(s[t], 0) + 5), _rv("x", 25 * max(-s[t], 0) + 5)
-        poses[t, 16] = (Rotation.from_rotvec(base[16]) * Rotation.from_euler("y", 15 * s[t], degrees=True)).as_rotvec()
-        poses[t, 17] = (Rotation.from_rotvec(base[17]) * Rotation.from_euler("y", 15 * s[t], degrees=True)).as_rotvec()
-    return poses
-
-
-def global_orient(heading: float) -> np.ndarray:
-    """Axis-angle canonical -> world for a person facing world direction (cos h, sin h, 0)."""
-    # canonical faces +Z; BVH_TO_WORLD turns it to -Y; then a turn about world Z
-    return (Rotation.from_euler("z", heading + np.pi / 2) * Rotation.from_matrix(BVH_TO_WORLD)).as_rotvec()
-
-
-@dataclass(frozen=True)
-class Torso:
-    """Half-sizes of a person's torso at two heights (canonical rest, metres from the pelvis joint
-    along the facing axis): front/back depth and half-width at chest (spine3) and waist (spine1)."""
-
-    chest_front: float
-    chest_back: float
-    chest_half_width: float
-    waist_front: float
-    waist_back: float
-    waist_half_width: float
-
-
-def measure_torso(rest_vertices: np.ndarray, rest_joints: np.ndarray, lbs_weights: np.ndarray) -> Torso:
-    """Torso sizes from a shaped rest mesh (V, 3), its joints (24, 3) and skinning weights (V, 24)."""
-    torso = np.isin(lbs_weights.argmax(1), TORSO_JOINTS + (0,))
-    sizes = []
-    for joint in (9, 3):
-        band = torso & (np.abs(rest_vertices[:, 1] - rest_joints[joint, 1]) < 0.04)
-        v = rest_vertices[band] - rest_joints[0]
-        sizes += [v[:, 2].max(), -v[:, 2].min(), np.abs(v[:, 0]).max()]
-    return Torso(*map(float, sizes))
 
 
 class _Scene:
@@ -150,27 +92,6 @@ def closest_approach(scene: _Scene, key: np.ndarray, pelvis: np.ndarray, directi
         else:
             lo_move = mid
     return start - lo_move
-
-
-def body_ellipsoids(scene: _Scene, joints: np.ndarray, person: int, left: np.ndarray, back: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ellipsoids bounding a person's torso and head: centres (K, 3), axes (K, 3, 3) rows left/back/up,
-    radii (K, 3), from the measured torso sizes and the posed joints (24, 3)."""
-    t = scene.torso[person]
-    up = np.array([0.0, 0.0, 1.0])
-    rows = []
-    for joint, (front, rear, half_width, height) in (
-            (0, (t.waist_front, t.waist_back, t.waist_half_width, 0.10)),
-            (3, (t.waist_front, t.waist_back, t.waist_half_width, 0.10)),
-            (6, (t.chest_front, t.chest_back, t.chest_half_width, 0.10)),
-            (9, (t.chest_front, t.chest_back, t.chest_half_width, 0.10)),
-            (15, (0.10, 0.10, 0.085, 0.13))):
-        centre = joints[joint] + back * (rear - front) / 2
-        rows.append((centre, (half_width, (front + rear) / 2, height)))
-    centres = np.stack([r[0] for r in rows])
-    radii = np.array([r[1] for r in rows])
-    axes = np.repeat(np.stack([left, back, up])[None], len(rows), axis=0)
-    return centres, axes, radii
 
 
 def solve_arms(scene: _Scene, poses: np.ndarray, transl: np.ndarray, targets: dict, iterations: int,
@@ -263,8 +184,8 @@ def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations:
     joints = scene.joints(key, transl)
     for margin in (0.0, 0.03, 0.06, 0.09):  # open the arms until they no longer cut into the partner
         targets = _arm_targets(name, joints, scene.torso[:2], left, back, margin)
-        avoid = {p: body_ellipsoids(scene, joints[1 - p], 1 - p, left[1 - p], back[1 - p]) for p in range(2)}
-        start = key if name == "arm_over_shoulder" else _reaching_start(key, targets)
+        avoid = {p: body_ellipsoids(scene.torso[1 - p], joints[1 - p], left[1 - p], back[1 - p]) for p in range(2)}
+        start = key if name == "arm_over_shoulder" else reaching_start(key, targets)
         posed = solve_arms(scene, start, transl, targets, iterations, avoid)
         f = lambda v: torch.as_tensor(v, dtype=torch.float32)  # noqa: E731
         with torch.no_grad():
@@ -276,18 +197,6 @@ def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations:
     log.debug("%s: arms placed with margin %.2f m, key-pose interpenetration %.1f mm", name, margin,
               1000 * depth)
     return posed, headings, pelvis
-
-
-def _reaching_start(key: np.ndarray, targets: dict) -> np.ndarray:
-    """The key poses with every arm that has a target spread wide and forward, elbow a little bent:
-    from there the IK wraps arms round the partner from outside instead of through them."""
-    start = key.copy()
-    for person, joint in targets:
-        sign = 1.0 if joint in (16, 18, 20) else -1.0  # left arm: +x at rest
-        start[person, 16 if sign > 0 else 17] = (Rotation.from_euler("y", -sign * 45, degrees=True)
-                                                 * Rotation.from_euler("z", -sign * 25, degrees=True)).as_rotvec()
-        start[person, 18 if sign > 0 else 19] = _rv("y", -sign * 30)
-    return start
 
 
 def _arm_targets(name: str, joints: np.ndarray, torso: list[Torso], left: list, back: list,
@@ -319,17 +228,6 @@ def _arm_targets(name: str, joints: np.ndarray, torso: list[Torso], left: list, 
     return targets
 
 
-def _sway(key: np.ndarray, phase: np.ndarray, amplitude_deg: float, offset: float) -> np.ndarray:
-    """Poses (T, 24, 3): the key pose with spine and head swaying gently at `phase` (T,)."""
-    poses = np.repeat(key[None], len(phase), axis=0)
-    for t, ph in enumerate(phase):
-        for joint, axis, gain in ((6, "z", 1.0), (9, "z", 0.5), (15, "y", 1.5)):
-            r = Rotation.from_rotvec(key[joint]) * Rotation.from_euler(axis, gain * amplitude_deg
-                                                                        * np.sin(ph + offset), degrees=True)
-            poses[t, joint] = r.as_rotvec()
-    return poses
-
-
 def _bystander(scene: _Scene, person: int, angle: float, t: np.ndarray, rng: np.random.Generator,
                config: ProceduralConfig) -> tuple[np.ndarray, np.ndarray]:
     """Poses (T, 24, 3) and translations (T, 3) of someone standing or walking at `angle` round the pair."""
@@ -337,7 +235,7 @@ def _bystander(scene: _Scene, person: int, angle: float, t: np.ndarray, rng: np.
     start = radius * np.array([np.cos(angle), np.sin(angle)])
     if rng.random() < 0.5:  # standing, facing roughly the pair
         heading = angle + np.pi + rng.normal(0, 0.4)
-        poses = _sway(standing_pose(rng), 2 * np.pi * t / 3.0, 1.5, rng.uniform(0, 2 * np.pi))
+        poses = sway(standing_pose(rng), 2 * np.pi * t / 3.0, 1.5, rng.uniform(0, 2 * np.pi))
         pelvis = np.repeat(start[None], len(t), axis=0)
     else:  # walking past, tangent to the circle
         heading = angle + np.pi / 2 * rng.choice([-1, 1])
@@ -382,7 +280,7 @@ def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: floa
     turn = np.deg2rad(config.sway_deg) * np.sin(phase)  # the pair turning together about its centre
     all_poses, all_transl = [], []
     for i in range(2):
-        poses = _sway(key[i], phase, config.spine_sway_deg, offset=np.pi * i)
+        poses = sway(key[i], phase, config.spine_sway_deg, offset=np.pi * i)
         xy = np.stack([[np.cos(a) * pelvis[i, 0] - np.sin(a) * pelvis[i, 1],
                         np.sin(a) * pelvis[i, 0] + np.cos(a) * pelvis[i, 1]] for a in turn])
         poses[:, 0] = [global_orient(headings[i] + a) for a in turn]

@@ -23,7 +23,7 @@ from .bvh import BVHMotion, forward_kinematics, read_bvh, rest_positions
 from .contact import separate_people
 from .motion_refine import ContactPairs, RefineConfig, posed_joints, refine_poses
 from .motion_types import Motion, MotionError, PersonMotion, lerp
-from .pose_transfer import (BVH_TO_WORLD, CMU_HIPS, CMU_TARGET_BONES, TARGET_JOINTS, local_rotations,
+from .pose_transfer import (BVH_TO_WORLD, CMU_HIPS, CMU_SOURCES, CMU_TARGET_BONES, TARGET_JOINTS, local_rotations,
                             normalised_targets, transfer_global_rotations)
 
 log = logging.getLogger(__name__)
@@ -41,6 +41,8 @@ class RetargetConfig:
     betas_std: float = 1.0
     betas_clip: float = 2.0
     hand_extension_m: float = 0.095  # the CMU conversion dropped the wrist segment: hands end short
+    # where the capture's people touch (a hand within these distances of the other), the refinement
+    # keeps their offset (RefineConfig.contact_weight): hands meet, at some cost in joint error
     contact_full_m: float = 0.15  # joints of two people closer than this in the capture touch ...
     contact_none_m: float = 0.30  # ... and keep their offset with a weight fading to 0 at this distance
     penetration_tolerance_m: float = 0.015
@@ -63,6 +65,11 @@ class _Person:
     def __init__(self, bvh: BVHMotion, rest_joints: np.ndarray, unit_m: float):
         self.bvh = bvh
         self.names = bvh.skeleton.names
+        needed = {s.bvh for s in CMU_SOURCES} | {t for s in CMU_SOURCES for _, t in s.children}
+        missing = sorted(needed - set(self.names))
+        if missing:
+            raise MotionError(f"{bvh.path}: no joint(s) {', '.join(missing)}: retargeting expects the CMU "
+                              "skeleton naming (Hips, LeftUpLeg, ..., as in B. Hahne's conversion)")
         self.rotations, positions = forward_kinematics(bvh)
         self.positions = positions * unit_m  # metres, BVH axes (Y up)
         self.bvh_rest = rest_positions(bvh.skeleton) * unit_m

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from avatarpose_core.body import load_body_model
 from avatarpose_core.synth.bvh import forward_kinematics, read_bvh
@@ -54,8 +55,8 @@ def test_before_the_handshake_they_are_apart(model):
 def test_joints_follow_the_capture_after_bone_length_normalisation(handshake, model):
     """Mean joint error vs the BVH rebuilt with the body's bone lengths, hip midpoints aligned.
 
-    Measured 13-17 mm on the handshake (the refinement also keeps the hands together, which the
-    differing proportions make cost a little); 40 mm would mean a wrong bone or a flipped limb.
+    Measured 14 mm on the handshake (5 mm without the contact term: keeping the hands together costs
+    a little, the proportions differ); a wrong bone or a flipped limb gives 40 mm and more.
     """
     joints = motion_joints(handshake, model)
     with np.errstate(invalid="ignore"):
@@ -65,8 +66,7 @@ def test_joints_follow_the_capture_after_bone_length_normalisation(handshake, mo
             _, positions = forward_kinematics(bvh)
             times = handshake.info["start_s"] + np.arange(16) / 30.0
             pos = lerp(positions * CMU_UNIT_M, np.arange(bvh.num_frames) / 120.0, times)
-            rest = model.rest_joints(__import__("torch").as_tensor(handshake.people[person].betas[None],
-                                                                  dtype=__import__("torch").float32))
+            rest = model.rest_joints(torch.as_tensor(handshake.people[person].betas[None], dtype=torch.float32))
             mid = 0.5 * (joints[person][:, 1] + joints[person][:, 2])
             target = normalised_targets(pos, bvh.skeleton.names, rest[0].double().numpy(),
                                         np.zeros((16, 3)))
@@ -74,7 +74,7 @@ def test_joints_follow_the_capture_after_bone_length_normalisation(handshake, mo
             idx = [b.smpl for b in CMU_TARGET_BONES]
             errors.append(np.linalg.norm(joints[person][:, idx] - target[:, idx], axis=-1))
     error_mm = 1000 * np.mean(errors)
-    assert error_mm < 30.0
+    assert error_mm < 25.0
     assert error_mm == pytest.approx(handshake.info["retarget_error_mm"], abs=8.0)
     assert handshake.info["retarget_error_mm"] < handshake.info["retarget_error_mm_transfer"]
 
@@ -94,6 +94,13 @@ def test_deterministic_with_a_seed(model):
         assert np.array_equal(p.betas, q.betas) and np.array_equal(p.body_pose, q.body_pose)
         assert np.array_equal(p.transl, q.transl)
     assert not np.array_equal(a.people[0].betas, a.people[1].betas)
+
+
+def test_a_skeleton_with_other_joint_names_is_refused(model, tmp_path):
+    text = (DATA / "18_01.bvh").read_text(encoding="latin-1").replace("LeftForeArm", "LeftElbow")
+    (tmp_path / "renamed.bvh").write_text(text, encoding="latin-1")
+    with pytest.raises(MotionError, match=r"renamed\.bvh: no joint\(s\) LeftForeArm"):
+        load_bvh_motion([tmp_path / "renamed.bvh"], body_model=model)
 
 
 def test_takes_that_do_not_belong_together_are_refused(model):
