@@ -12,7 +12,7 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     packages=find_packages(include=["avatarpose_core", "avatarpose_core.*", "avatarpose_ros", "avatarpose_ros.*"]),
-    package_data={"avatarpose_core": ["body/data/*.npz", "body/data/NOTICE*", "avatar/csrc/*"]},
+    package_data={"avatarpose_core": ["body/data/*.npz", "body/data/NOTICE*", "avatar/csrc/*", "synth/data/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
