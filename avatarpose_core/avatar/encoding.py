@@ -10,10 +10,21 @@ Backends, numerically interchangeable (tests/core/avatar/test_encoding.py):
   - ``"torch"``: one vectorised gather and a hand-written backward (``index_add_``); runs on CUDA.
   - ``"cpp"``: fused OpenMP C++ kernels for CPU tensors, built once per machine at first use.
   - ``"auto"``: ``"cpp"`` for CPU tensors when the extension builds, else ``"torch"``.
+
+Configurations: ``HashGridConfig.release()`` is Instant-NGP's (16 levels x 2, 2^19 rows, 13.1 M
+parameters), for a GPU. ``HashGridConfig.cpu()`` (12 levels x 2, 2^16 rows, resolutions 16 .. 1383,
+1.3 M parameters) is for training on 2 CPU cores, because
+  - the cost per sample is proportional to the levels, and a 2^16-row level (512 KB) stays in a core's
+    L2 cache while the kernels sweep a block of samples through it, where a 2^19-row level (4 MB) does
+    not: forward + backward per sample is ~1.5-4x the release's (``python -m avatarpose_core.bench.hashgrid``);
+  - the optimiser's step is per parameter (Adam reads and writes 4 table-sized tensors), and at 13 M
+    parameters it costs more than the encoding at CPU batch sizes;
+  - what it gives up is detail CPU-sized views cannot show: at 256 x 192 a person spans ~150 px, about
+    1.1 cm per pixel, while the 12th level already has 1.4 mm cells over a ~1.9 m canonical cube, and
+    the release's finer levels only hash more surface vertices into the same rows.
 """
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 
 import torch
@@ -22,8 +33,6 @@ from .errors import AvatarError
 from .hash_kernels import GridLayout, make_grid_layout
 from .hash_kernels_cpp import cpp_extension_available, encode_cpp
 from .hash_kernels_torch import encode_naive, encode_torch
-
-logger = logging.getLogger(__name__)
 
 BACKENDS = ("auto", "naive", "cpp", "torch")
 
@@ -63,6 +72,10 @@ class HashGridConfig:
             raise AvatarError(f"HashGridConfig.base_resolution must be >= 1, got {self.base_resolution}")
         if not self.per_level_scale >= 1.0:
             raise AvatarError(f"HashGridConfig.per_level_scale must be >= 1, got {self.per_level_scale}")
+        finest = self.base_resolution * self.per_level_scale ** (self.levels - 1)
+        if finest > 2**20:
+            raise AvatarError(f"HashGridConfig: finest resolution {finest:.0f} exceeds 2^20 cells per axis "
+                              "(float32 positions lose the cell index)")
         if not self.init_scale >= 0.0:
             raise AvatarError(f"HashGridConfig.init_scale must be >= 0, got {self.init_scale}")
 
@@ -73,7 +86,7 @@ class HashGridConfig:
 
     @classmethod
     def cpu(cls, **overrides) -> HashGridConfig:
-        """Sized for training on 2 CPU cores (see docs in the module docstring): 12 levels x 2, 2^16 rows."""
+        """Sized for training on 2 CPU cores (why: module docstring): 12 levels x 2, 2^16 rows, finest 1383."""
         return cls(**{"levels": 12, "log2_hashmap_size": 16, **overrides})
 
     @property

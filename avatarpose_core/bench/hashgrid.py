@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import subprocess
 import sys
@@ -31,7 +32,15 @@ from avatarpose_core.avatar.encoding import HashGridConfig, HashGridEncoding
 
 logger = logging.getLogger(__name__)
 
-CONFIGS = {"release": HashGridConfig.release(), "cpu": HashGridConfig.cpu()}
+CONFIGS = {
+    "release": HashGridConfig.release(),
+    "cpu": HashGridConfig.cpu(),
+    # alternatives the CPU configuration was chosen against (see HashGridConfig.cpu)
+    "cpu_2^18": HashGridConfig.cpu(log2_hashmap_size=18),
+    "cpu_8_levels": HashGridConfig.cpu(levels=8, log2_hashmap_size=15),
+    "cpu_finest_512": HashGridConfig.cpu(per_level_scale=1.37),
+    "cpu_8_levels_finest_512": HashGridConfig.cpu(levels=8, per_level_scale=1.64),
+}
 BACKENDS = ("auto", "torch", "naive")
 MODES = ("forward", "train", "train_x")  # train: grads w.r.t. the table; train_x: also w.r.t. the points
 
@@ -99,6 +108,71 @@ def measure(config: HashGridConfig, batch: int, repeats: int, baseline_batch: in
     return result
 
 
+def surface_colour_task(points: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Points near the bundled body model's rest surface (1 cm normal jitter), in the unit cube, and colours.
+
+    The colour of a point is a procedural texture of its surface point (4 cm and 2 cm stripes, an 8 cm
+    checker): the kind of signal an avatar's radiance field learns around the body; 2 cm is about the
+    finest detail a 256 x 192 view of a person (~1.1 cm per pixel) shows.
+    Returns (points (P, 3) in [0, 1]^3, colours (P, 3) in [0, 1]).
+    """
+    from avatarpose_core.body import load_body_model
+
+    body = load_body_model()
+    v, faces = body.v_template.double(), body.faces
+    g = torch.Generator().manual_seed(seed)
+    tri = v[faces]  # (F, 3, 3)
+    area = torch.linalg.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).norm(dim=-1)
+    face = torch.multinomial(area, points, replacement=True, generator=g)
+    a, b = torch.rand(points, generator=g, dtype=torch.float64), torch.rand(points, generator=g, dtype=torch.float64)
+    flip = a + b > 1
+    a, b = torch.where(flip, 1 - a, a), torch.where(flip, 1 - b, b)
+    t = tri[face]
+    surface = t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0])
+    normal = torch.linalg.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+    x = surface + normal * 0.01 * torch.randn(points, 1, generator=g, dtype=torch.float64)
+    colour = torch.stack([
+        0.5 + 0.5 * torch.sin(2 * math.pi * surface[:, 1] / 0.04),
+        ((torch.floor(surface[:, 0] / 0.08) + torch.floor(surface[:, 1] / 0.08)) % 2).double(),
+        0.5 + 0.5 * torch.sin(2 * math.pi * (surface[:, 0] + surface[:, 2]) / 0.02),
+    ], dim=-1)
+    lo, hi = v.min(0).values, v.max(0).values
+    side = 1.1 * (hi - lo).max()
+    unit = (x - (lo + hi) / 2) / side + 0.5
+    return unit.float(), colour.float()
+
+
+def fit_quality(config: HashGridConfig, steps: int, batch: int = 8192, seed: int = 0) -> dict:
+    """Train encoding + MLP (2 x 64) on ``surface_colour_task`` for ``steps``; held-out PSNR and seconds.
+
+    Equal steps isolate what the configuration can learn; the seconds say what it costs.
+
+    Adam at Instant-NGP's settings (lr 1e-2, betas 0.9/0.99, eps 1e-15); the Adam step over the table is
+    part of the time, as it is for the avatar trainer.
+    """
+    torch.manual_seed(seed)
+    x, colour = surface_colour_task(400_000, seed)
+    x_test, colour_test = surface_colour_task(65536, seed + 1)
+    encoding = HashGridEncoding(config)
+    mlp = torch.nn.Sequential(torch.nn.Linear(config.output_dim, 64), torch.nn.ReLU(), torch.nn.Linear(64, 64),
+                              torch.nn.ReLU(), torch.nn.Linear(64, 3))
+    optimizer = torch.optim.Adam([*encoding.parameters(), *mlp.parameters()], lr=1e-2, betas=(0.9, 0.99), eps=1e-15)
+    g = torch.Generator().manual_seed(seed)
+    start = time.perf_counter()
+    for _ in range(steps):
+        idx = torch.randint(0, x.shape[0], (batch,), generator=g)
+        loss = torch.nn.functional.mse_loss(torch.sigmoid(mlp(encoding(x[idx]))), colour[idx])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    seconds = time.perf_counter() - start
+    with torch.no_grad():
+        mse = torch.nn.functional.mse_loss(torch.sigmoid(mlp(encoding(x_test))), colour_test).item()
+    return {"fit_steps": steps, "fit_batch": batch, "fit_seconds": seconds,
+            "fit_psnr_db": -10 * math.log10(max(mse, 1e-12))}
+
+
 def time_first_build() -> float:
     """Seconds to build and load the C++ kernels into an empty extension folder, in a fresh interpreter."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -120,6 +194,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--baseline-batch", type=int, default=8192, help="samples per call of naive/torch")
     parser.add_argument("--baseline-repeats", type=int, default=2)
     parser.add_argument("--configs", default="release,cpu", help=f"comma-separated, from {sorted(CONFIGS)}")
+    parser.add_argument("--fit-steps", type=int, default=0,
+                        help="also train each configuration this many steps on a body-surface colour field")
     parser.add_argument("--fresh-build", action="store_true", help="time a first build of the C++ kernels")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
@@ -139,6 +215,8 @@ def main(argv: list[str] | None = None) -> dict:
         if name not in CONFIGS:
             parser.error(f"unknown configuration {name!r}; choose from {sorted(CONFIGS)}")
         r = measure(CONFIGS[name], args.batch, args.repeats, args.baseline_batch, args.baseline_repeats)
+        if args.fit_steps > 0:
+            r.update(fit_quality(CONFIGS[name], args.fit_steps))
         report["configs"][name] = r
         print(f"{name}: {r['levels']} levels x {r['features_per_level']}, 2^{r['log2_hashmap_size']} rows, "
               f"{r['params'] / 1e6:.2f} M params, backend {r['backend']}, batch {args.batch} "
@@ -150,6 +228,9 @@ def main(argv: list[str] | None = None) -> dict:
                   f"x{r[fast] / r[naive]:6.1f}")
         print(f"  torch backend        fwd {r['torch_forward_samples_per_s'] / 1e6:.3f} M/s, "
               f"fwd+bwd {r['torch_samples_per_s'] / 1e6:.3f} M/s")
+        if "fit_psnr_db" in r:
+            print(f"  fit: {r['fit_steps']} steps of {r['fit_batch']} in {r['fit_seconds']:.1f} s, "
+                  f"held-out PSNR {r['fit_psnr_db']:.2f} dB")
     print(json.dumps(report))
     return report
 

@@ -145,6 +145,8 @@ def test_module_defaults_and_bad_input():
         HashGridConfig(backend="triton")
     with pytest.raises(AvatarError, match="log2_hashmap_size"):
         HashGridConfig(log2_hashmap_size=25)
+    with pytest.raises(AvatarError, match="finest resolution"):
+        HashGridConfig(levels=40, per_level_scale=2.0)
 
 
 def test_auto_backend_uses_the_torch_path_off_cpu():
@@ -153,6 +155,17 @@ def test_auto_backend_uses_the_torch_path_off_cpu():
     cpp = HashGridEncoding(HashGridConfig(levels=2, log2_hashmap_size=8, backend="cpp"))
     with pytest.raises(AvatarError, match="CPU float32/float64 tensors only"):
         cpp.backend_for(torch.device("cuda"))
+
+
+def test_torch_backend_is_device_agnostic():
+    # The meta device runs every op for shapes only: any op or tensor pinned to the CPU would fail here.
+    enc = _small_encoding(dtype=torch.float32)
+    table = enc.table.detach().to("meta").requires_grad_(True)
+    x = torch.rand(100, 3).to("meta").requires_grad_(True)
+    out = encode_torch(x, table, enc.layout)
+    assert out.shape == (100, enc.output_dim) and out.device.type == "meta"
+    gx, gt = torch.autograd.grad(out.sum(), [x, table])
+    assert gx.shape == x.shape and gt.shape == table.shape and gt.device.type == "meta"
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
