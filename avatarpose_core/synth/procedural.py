@@ -23,7 +23,7 @@ from .motion_refine import posed_joints
 from .motion_types import Motion, MotionError, PersonMotion
 from .procedural_poses import (Torso, body_ellipsoids, global_orient, measure_torso, reaching_start, standing_pose,
                                sway, walking_pose, _rv)
-from .retarget import RetargetConfig, _model, motion_vertices, sample_betas
+from .retarget import RetargetConfig, model_tensor, motion_vertices, resolve_body_model, sample_betas
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +48,10 @@ class _Scene:
 
     def __init__(self, model, betas: np.ndarray):
         self.model = model
-        b = torch.as_tensor(betas, dtype=torch.float32)
+        b = model_tensor(model, betas)
         with torch.no_grad():
-            self.rest_vertices = model.rest_vertices(b).double().numpy()
-            self.rest_joints = model.rest_joints(b).double().numpy()
+            self.rest_vertices = model.rest_vertices(b).double().cpu().numpy()
+            self.rest_joints = model.rest_joints(b).double().cpu().numpy()
         weights = model.lbs_weights.cpu().numpy()
         self.torso = [measure_torso(v, j, weights) for v, j in zip(self.rest_vertices, self.rest_joints)]
         self.betas = betas
@@ -76,10 +76,10 @@ def closest_approach(scene: _Scene, key: np.ndarray, pelvis: np.ndarray, directi
     """Distance (m) between the two pelvises, B moved along `direction` (unit xy, towards A), at
     which their meshes in the key poses just touch (interpenetration about `touch_m`), by bisection."""
     transl = np.stack([scene.transl(i, pelvis[i]) for i in range(2)])
-    f = lambda x: torch.as_tensor(x, dtype=torch.float32)  # noqa: E731
+    f = lambda x: model_tensor(scene.model, x)  # noqa: E731
     with torch.no_grad():
         out = scene.model(f(scene.betas[:2]), f(key[:, 0]), f(key[:, 1:].reshape(2, 69)), f(transl))
-    verts = out.vertices.double().numpy()
+    verts = out.vertices.double().cpu().numpy()
     faces = scene.model.faces.cpu().numpy()
     probe_a, probe_b = MeshProbe(verts[0], faces), MeshProbe(verts[1], faces)
     start = float(np.linalg.norm(pelvis[0] - pelvis[1]))
@@ -187,10 +187,10 @@ def _pair_layout(name: str, scene: _Scene, rng: np.random.Generator, iterations:
         avoid = {p: body_ellipsoids(scene.torso[1 - p], joints[1 - p], left[1 - p], back[1 - p]) for p in range(2)}
         start = key if name == "arm_over_shoulder" else reaching_start(key, targets)
         posed = solve_arms(scene, start, transl, targets, iterations, avoid)
-        f = lambda v: torch.as_tensor(v, dtype=torch.float32)  # noqa: E731
+        f = lambda v: model_tensor(scene.model, v)  # noqa: E731
         with torch.no_grad():
             verts = scene.model(f(scene.betas[:2]), f(posed[:, 0]), f(posed[:, 1:].reshape(2, 69)),
-                                f(transl)).vertices.double().numpy()
+                                f(transl)).vertices.double().cpu().numpy()
         depth = pair_penetration(verts[0], verts[1], faces)
         if depth <= 0.01:
             break
@@ -270,7 +270,7 @@ def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: floa
         raise MotionError(f"procedural motion {name!r}: people must be 2 to 4, got {people}")
     if frames < 1 or not fps > 0:
         raise MotionError(f"procedural motion {name!r}: needs frames >= 1 and fps > 0")
-    model = _model(body_model)
+    model = resolve_body_model(body_model)
     rng = np.random.default_rng(seed)
     betas = sample_betas(people, seed, RetargetConfig())
     scene = _Scene(model, betas)

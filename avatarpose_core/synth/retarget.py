@@ -165,29 +165,33 @@ def closest_frame(joints: np.ndarray) -> int:
 
 def motion_joints(motion: Motion, body_model=None) -> np.ndarray:
     """SMPL joints (P, T, 24, 3) of every person of a motion (the body model's kinematics, no skinning)."""
-    model = _model(body_model)
-    betas = torch.as_tensor(np.stack([p.betas for p in motion.people]), dtype=torch.float32)
+    model = resolve_body_model(body_model)
     with torch.no_grad():
-        rest = model.rest_joints(betas.to(model.v_template.device)).cpu()
-        f = lambda x: torch.as_tensor(np.stack(x), dtype=torch.float32)  # noqa: E731
-        joints = posed_joints(rest, model.parents.cpu(), f([p.poses for p in motion.people]),
-                              f([p.transl for p in motion.people]))
-    return joints.double().numpy()
+        rest = model.rest_joints(model_tensor(model, np.stack([p.betas for p in motion.people])))
+        joints = posed_joints(rest, model.parents, model_tensor(model, np.stack([p.poses for p in motion.people])),
+                              model_tensor(model, np.stack([p.transl for p in motion.people])))
+    return joints.double().cpu().numpy()
 
 
 def motion_vertices(motion: Motion, body_model=None) -> np.ndarray:
     """Posed vertices (P, T, V, 3) of every person."""
-    model = _model(body_model)
+    model = resolve_body_model(body_model)
     out = []
     with torch.no_grad():
         for person in motion.people:
-            f = lambda x: torch.as_tensor(x, dtype=torch.float32)  # noqa: E731
+            f = lambda x: model_tensor(model, x)  # noqa: E731
             res = model(f(person.betas[None]), f(person.global_orient), f(person.body_pose), f(person.transl))
-            out.append(res.vertices.double().numpy())
+            out.append(res.vertices.double().cpu().numpy())
     return np.stack(out)
 
 
-def _model(body_model):
+def model_tensor(model, x) -> torch.Tensor:
+    """float32 tensor of `x` on the body model's device (the CUDA path when the model is there)."""
+    return torch.as_tensor(np.asarray(x), dtype=torch.float32, device=model.v_template.device)
+
+
+def resolve_body_model(body_model):
+    """The given body model, or the bundled open one."""
     if body_model is None:
         from ..body import load_body_model
         body_model = load_body_model()
@@ -209,13 +213,13 @@ def load_bvh_motion(paths: list[Path], *, fps: float = 30.0, frames: int = 16, s
     Raises:
         BVHError for unreadable files, MotionError for a take that does not fit the request.
     """
-    model = _model(body_model)
+    model = resolve_body_model(body_model)
     paths = [Path(p) for p in paths]
     takes = read_take(paths, config)
     capture_fps = _capture_fps(takes[0].frame_time)
     betas = sample_betas(len(takes), seed, config)
     with torch.no_grad():
-        rest = model.rest_joints(torch.as_tensor(betas, dtype=torch.float32)).double().numpy()
+        rest = model.rest_joints(model_tensor(model, betas)).double().cpu().numpy()
     parents = model.parents.cpu().numpy()
     people = [_Person(t, rest[i], config.unit_m) for i, t in enumerate(takes)]
     pair_scale = float(np.mean([p.scale for p in people]))
@@ -281,12 +285,13 @@ def _finish(motion: Motion, model, targets: np.ndarray, raw: np.ndarray, config:
     parents = model.parents.cpu().numpy()
     betas = np.stack([p.betas for p in motion.people])
     with torch.no_grad():
-        rest = model.rest_joints(torch.as_tensor(betas, dtype=torch.float32)).double().numpy()
+        rest = model.rest_joints(model_tensor(model, betas)).double().cpu().numpy()
     poses = np.stack([p.poses for p in motion.people])
     transl = np.stack([p.transl for p in motion.people])
     before = _joint_error_mm(motion_joints(motion, model), targets)
     contacts = _contact_pairs(raw, config)
-    poses, transl = refine_poses(rest, parents, poses, transl, targets, contacts, config.refine)
+    poses, transl = refine_poses(rest, parents, poses, transl, targets, contacts, config.refine,
+                                 device=model.v_template.device)
     motion = Motion([p.with_poses(poses[i], transl[i]) for i, p in enumerate(motion.people)],
                     motion.fps, motion.name, motion.source)
     after = _joint_error_mm(motion_joints(motion, model), targets)
