@@ -121,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] in ("play", "listen"):
         module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
         return module.main(argv[1:])
-    args = build_parser().parse_args(argv)
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []  # rclpy's, for the node
+    args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
@@ -142,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         from .transports.rclpy_node import main as node_main
-        return node_main(argv)
+        return node_main(ros_args)
     except RefinerError as exc:
         print(f"refiner: error: {exc}", file=sys.stderr)
         return 1

@@ -122,7 +122,10 @@ class RefinerConfig:
             elif isinstance(default, str) and not isinstance(value, str):
                 raise RefinerError(f"{source}: {key} must be a string, got {value!r}")
             checked[key] = value
-        return cls(**checked)
+        try:
+            return cls(**checked)
+        except RefinerError as exc:
+            raise RefinerError(f"{source}: {exc}") from None
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> RefinerConfig:

@@ -1,0 +1,57 @@
+# Parameters of the avatarpose refiner node (avatarpose_ros.config.RefinerConfig; the same keys work for
+# `refiner --config FILE` with --bag or --dds). Use with:
+#   ros2 run avatarpose_ros refiner --ros-args --params-file config/refiner.yaml
+#   ros2 launch avatarpose_ros refiner.launch.py params_file:=config/refiner.yaml
+avatarpose_refiner:
+  ros__parameters:
+    # Camera namespaces: each has <ns>/image_raw, <ns>/mask, <ns>/camera_info, <ns>/keypoints.
+    # Empty: every camera found in a bag (the live transports need the list).
+    cameras: [cam0, cam1, cam2, cam3]
+    # Frame of the outputs and of the camera poses on /tf_static (world -> camN_optical_frame).
+    world_frame: world
+    # Per-camera topic names, relative to the camera namespace. An image topic ending in "compressed"
+    # carries sensor_msgs/CompressedImage (jpeg/png).
+    image_topic: image_raw
+    mask_topic: mask
+    keypoints_topic: keypoints
+    camera_info_topic: camera_info
+    # Subscribe to images / masks (keypoints alone suffice for the init stage; images feed the overlay).
+    use_images: true
+    use_masks: true
+    # An upstream tracker's avatarpose_msgs/SMPLPersonArray topic, used instead of keypoints ("" = off).
+    people_in_topic: ""
+    # An OpenCV calibration folder (intri.yml, extri.yml) instead of camera_info + /tf_static ("" = off).
+    calibration: ""
+    # Synchronised frames per processing window, and how many frames it slides by (1 <= stride <= window).
+    # Outputs of a window go out when its last frame arrives: latency ~ window / fps + processing.
+    window: 16
+    stride: 16
+    # Bags only: the whole bag as one window (best tracks, no live outputs).
+    offline: false
+    # Synchronisation (message_filters ApproximateTimeSynchronizer): messages of one frame lie within
+    # `slop` seconds; `queue_size` messages are kept per input (also the DDS/rclpy reader depth).
+    slop: 0.01
+    queue_size: 30
+    # Windows waiting for the worker; when full, the oldest is dropped (warned, counted in /diagnostics).
+    work_queue: 4
+    # A camera silent for this many seconds (of message stamps) is dropped; the others go on.
+    camera_timeout: 0.5
+    # init: initialisation (association, triangulation, tracking, SMPL fit).
+    # full: avatar-guided refinement (not available yet: the node refuses to start, saying so).
+    stage: init
+    # Core preset of the stages: default, or joints (no SMPL fit: tracked 3D joints only, low latency).
+    preset: default
+    # SMPL model file (.npz or chumpy .pkl); "" = the bundled open model.
+    body_model: ""
+    # torch device of the stages: cpu or cuda.
+    device: cpu
+    # A REP-155 TF frame body_<track id> per person on /tf.
+    publish_tf: true
+    # Camera whose image gets the skeletons drawn on <output_prefix>/overlay ("" = none, auto = first).
+    overlay_camera: auto
+    # Namespace of the outputs: <prefix>/people (SMPLPersonArray), <prefix>/markers (MarkerArray),
+    # <prefix>/overlay (Image); /tf and /diagnostics are global.
+    output_prefix: /avatarpose
+    # QoS of image, mask and camera_info subscriptions: sensor_data (best effort, matches every camera
+    # driver) or reliable (lossless; the publishers must be reliable too, e.g. `refiner play --reliable`).
+    sensor_qos: sensor_data
