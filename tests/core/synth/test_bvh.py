@@ -42,6 +42,7 @@ def test_real_takes_parse_with_the_documented_layout(name, frames):
     sk = motion.skeleton
     assert sk.num_joints == 31 and sk.num_channels == 96
     assert motion.num_frames == frames  # frame 0 (T-pose) included; the retargeter drops it
+    assert motion.drop_first_frames(1).num_frames == frames - 1
     assert motion.fps == pytest.approx(120.0, abs=1e-2)
     assert sk.channels[0] == ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
     assert sk.parents[sk.index("LeftFoot")] == sk.index("LeftLeg")
