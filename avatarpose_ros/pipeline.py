@@ -55,6 +55,7 @@ class WindowTiming:
     assemble_s: float
     stages_s: dict[str, float]
     publish_s: float
+    queued_s: float   # waiting for the worker
     latency_s: float  # from the moment the window's last frame was complete to its outputs being out
 
 
@@ -238,7 +239,7 @@ class RefinerPipeline:
         t3 = time.perf_counter()
         count = sum(len(p.people) for p in people[window.publish_from:])
         timing = WindowTiming(window.number, len(frames), count, t1 - t0, stage_s, t3 - t2,
-                              t3 - (window.completed_at or t0))
+                              t0 - (window.completed_at or t0), t3 - (window.completed_at or t0))
         self.stats.windows.append(timing)
         self._diagnostics(window, frames[-1].stamp_ns, timing)
 
@@ -264,7 +265,8 @@ class RefinerPipeline:
         values = {"window": window.number, "frames": timing.frames, "new_frames": window.new_frames,
                   "people": timing.people, "assemble_ms": f"{timing.assemble_s * 1e3:.1f}",
                   **{f"stage_{k}_ms": f"{v * 1e3:.1f}" for k, v in timing.stages_s.items()},
-                  "publish_ms": f"{timing.publish_s * 1e3:.1f}", "latency_ms": f"{timing.latency_s * 1e3:.1f}",
+                  "publish_ms": f"{timing.publish_s * 1e3:.1f}", "queued_ms": f"{timing.queued_s * 1e3:.1f}",
+                  "latency_ms": f"{timing.latency_s * 1e3:.1f}",
                   "active_cameras": ",".join(self._active), "frames_total": self.stats.frames,
                   "dropped_windows": self.worker.dropped, "sync_evicted": evicted,
                   "out_of_order": self.stats.out_of_order}

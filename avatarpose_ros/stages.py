@@ -96,7 +96,9 @@ class InitStage:
             cameras: dict[str, Camera] = {}
             for frame in frames:
                 cameras.update(frame.cameras)
-            self._initialiser = self._module.Initialiser(cameras, self._init_config, body_model=self._body())
+            fits = getattr(self._init_config, "fit_smpl", True)  # no body model to load for joints only
+            self._initialiser = self._module.Initialiser(cameras, self._init_config,
+                                                         body_model=self._body() if fits else None)
         new = [f for f in frames if f.index not in self._done]
         for result in self._initialiser.process_window(new):
             self._done[result.index] = result
