@@ -1,9 +1,16 @@
 """One tree, two ways in: `pip install .` for users without ROS, `colcon build` (ament_python) for ROS users."""
 from glob import glob
+from os.path import isfile
 
 from setuptools import find_packages, setup
 
 PACKAGE = "avatarpose_ros"
+
+
+def files(pattern: str) -> list[str]:
+    """Plain files only: a __pycache__ folder beside a launch file must not break the install."""
+    return sorted(p for p in glob(pattern) if isfile(p))
+
 
 setup(
     name=PACKAGE,
@@ -16,8 +23,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/launch", glob("launch/*")),
-        (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/launch", files("launch/*.launch.py")),
+        (f"share/{PACKAGE}/config", files("config/*")),
         ("share/avatarpose_msgs/msg", glob("msg_defs/avatarpose_msgs/msg/*.msg")),
     ],
     install_requires=[
