@@ -14,6 +14,7 @@ public `serialize`/`deserialize` hooks, which cyclonedds 11.0.1 (pinned) calls o
 """
 from __future__ import annotations
 
+import dataclasses
 import types
 from functools import lru_cache
 
@@ -102,7 +103,7 @@ def _idl_struct(store: Typestore, msgtype: str, carrier: bool) -> type:
             ns["deserialize_key"] = classmethod(_deserialize_key)
 
     name = typename.rsplit("::", 1)[1] + ("carrier" if carrier else "")
-    return types.new_class(name, (IdlStruct,), {"typename": typename}, body)
+    return dataclasses.dataclass(types.new_class(name, (IdlStruct,), {"typename": typename}, body))
 
 
 def _idl_field(store: Typestore, desc):

@@ -124,3 +124,39 @@ def test_cdr_bytes_cross_dds_unchanged_in_process(loopback_env):
     finally:
         node.close()
     assert bytes(store.serialize_cdr(msg, "sensor_msgs/msg/Image")) == bytes(store.serialize_cdr(sent, "sensor_msgs/msg/Image"))
+
+
+def _to_idl(store, msg, msgtype):
+    """A rosbags message as an instance of the generated cyclonedds type (field by field)."""
+    import numpy as np
+    from rosbags.interfaces import Nodetype
+    from avatarpose_ros.transports.dds_wire import _idl_struct
+
+    def conv(value, kind, spec):
+        if kind == Nodetype.BASE:
+            return value.item() if hasattr(value, "item") else value
+        if kind == Nodetype.NAME:
+            return _to_idl(store, value, spec)
+        (sub_kind, sub_spec), _ = spec
+        if sub_kind == Nodetype.BASE and sub_spec[0] != "string":
+            return [x.item() for x in np.asarray(value)]
+        return [conv(x, sub_kind, sub_spec) for x in value]
+
+    fields = {name: conv(getattr(msg, name), kind, spec) for name, (kind, spec) in store.fielddefs[msgtype][1]}
+    return _idl_struct(store, msgtype, False)(**fields)
+
+
+def test_generated_dds_types_serialise_byte_identical_to_rosbags(sample_bag, replay):
+    """cyclonedds' own XCDR1 serialisation of the generated types equals rosbags' CDR, for every input
+    and output type: the layouts on the wire are ROS 2's."""
+    store = get_typestore()
+    checked = set()
+    for bag_path in (sample_bag, replay.output):
+        with BagReader(bag_path) as bag:
+            for _, msgtype, _, msg in bag.messages():
+                if msgtype in checked:
+                    continue
+                checked.add(msgtype)
+                ours = bytes(_to_idl(store, msg, msgtype).serialize(use_version_2=False))
+                assert ours == bytes(store.serialize_cdr(msg, msgtype)), msgtype
+    assert len(checked) == 7  # Image, CameraInfo, TFMessage, both keypoints/people arrays, markers, diagnostics
