@@ -5,7 +5,8 @@
 
 Both return a `Motion`: per person `PersonMotion(betas (10,), global_orient (T,3), body_pose (T,69),
 transl (T,3))` in the contract's world frame (Z up, floor z = 0), at `fps`, with measured figures
-(retargeting error, interpenetration) in `Motion.info`.
+(retargeting error, interpenetration) in `Motion.info`. The figures per take and per motion:
+`python -m avatarpose_core.synth.motion_report`.
 """
 
 from .motion_types import Motion, MotionError, PersonMotion

@@ -205,11 +205,13 @@ def load_bvh_motion(paths: list[Path], *, fps: float = 30.0, frames: int = 16, s
     Args:
         paths: the BVH files of one take, one per person.
         fps: the capture rate to resample to; frames: window length.
-        start: window start in seconds; None centres the window on the closest contact.
+        start: window start in seconds; None centres the window on the closest contact in the
+            capture (a hand of one person nearest any joint of another; a single person starts at 0).
         seed: draws each person's betas.
     Returns:
-        Motion with `info` holding retarget_error_mm (before/after refinement), floor and
-        interpenetration figures, and the contact time.
+        Motion with `info`: retarget_error_mm (mean joint error vs the bone-length-normalised BVH
+        after refinement; retarget_error_mm_transfer before it), contact_time_s, start_s, floor and
+        interpenetration figures (metres, before/after separation).
     Raises:
         BVHError for unreadable files, MotionError for a take that does not fit the request.
     """
