@@ -81,7 +81,7 @@ def _live(bag: Path, work: Path, domain: int) -> dict:
     people = [m for m in msgs if m["topic"] == "/avatarpose/people"]
     latency = sorted(float(s["latency_ms"]) for s in diag)
     assemble = sorted(float(s["assemble_ms"]) for s in diag)
-    end_to_end = sorted((m["received_ns"] - 0) for m in people)
+    end_to_end = sorted(m["received_ns"] for m in people)
     return {"frames_received": len(people), "windows": len(diag),
             "window_latency_ms_p50": latency[len(latency) // 2] if latency else None,
             "window_latency_ms_max": latency[-1] if latency else None,
