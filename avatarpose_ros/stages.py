@@ -78,8 +78,8 @@ class InitStage:
 
     @property
     def body_model(self):
-        """The body model the stage fits (loaded on first use)."""
-        return self._body()
+        """The body model the stage fitted with, None if it never loaded one."""
+        return self._body_model
 
     def _body(self):
         if self._body_model is None:

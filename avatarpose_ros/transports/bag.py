@@ -148,6 +148,9 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                     run.error = f"{exc}; kept every frame finished before it"
                     log.error(run.error)
                     pipeline.finish()  # what was read before the damage is still processed
+                except Exception as exc:  # a crash mid-run: stop, keep the bag valid with what is finished
+                    run.error = f"{type(exc).__name__}: {exc}; stopped after {pipeline.stats.published} frames"
+                    log.exception("refiner failed on %s", bag_in)
                 except KeyboardInterrupt:
                     run.interrupted = True
                     log.warning("interrupted: closing %s with the %d frames finished", bag_out,

@@ -136,3 +136,11 @@ def test_the_full_stage_says_clearly_that_it_does_not_exist_yet(sample_bag, tmp_
     with pytest.raises(RefinerError, match="stage 'full'.*not available.*--stage init"):
         run_bag(sample_bag, tmp_path / "out", FAST.replace(stage="full"), progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_crash_mid_run_stops_with_the_reason_and_a_valid_output_bag(sample_bag, tmp_path):
+    run = run_bag(sample_bag, tmp_path / "out", RefinerConfig(window=16, body_model=str(tmp_path / "nope.npz")),
+                  progress=False)
+    assert run.error is not None and "nope.npz" in run.error
+    with BagReader(run.output) as out:
+        assert out.damage is None and out.topics["/avatarpose/people"].count == 0
