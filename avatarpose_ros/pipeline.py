@@ -110,7 +110,17 @@ class RefinerPipeline:
         self._latest = -1
         self._last_frame_stamp = -1
         self._sync = self._make_sync()
+        self._warm_up(typestore)
         self.last_published = None  # (MultiViewFrame, PeopleFrame) of the newest frame out, for pictures
+
+    def _warm_up(self, typestore) -> None:
+        """rosbags generates each type's (de)serialiser on first use (~5-20 ms a type): do it now, not in
+        the first window's latency."""
+        from avatarpose_core.rosmsg import get_typestore
+        from avatarpose_core.rosmsg.defaults import new_message
+        store = typestore or get_typestore()
+        for msgtype in {*self.subscriptions().values(), *(t.msgtype for t in self.outputs.topics.values())}:
+            store.deserialize_cdr(store.serialize_cdr(new_message(store, msgtype), msgtype), msgtype)
 
     # -- what to subscribe to -----------------------------------------------------------------------
     def subscriptions(self) -> dict[str, str]:
