@@ -50,16 +50,16 @@ def _core_baseline(bag: Path) -> dict:
     return {"initialiser_s": round(time.perf_counter() - t0, 2)}
 
 
-def _live(bag: Path, work: Path, domain: int) -> dict:
+def _live(bag: Path, work: Path, domain: int, preset: str) -> dict:
     from avatarpose_ros.transports.dds_wire import LOOPBACK_XML
     (work / "dds.xml").write_text(LOOPBACK_XML)
     env = dict(os.environ, CYCLONEDDS_URI=(work / "dds.xml").as_uri(), PYTHONUNBUFFERED="1")
     common = ["--domain", str(domain), "--loopback"]
     listen = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.tools.listen", *common, "--json", "--depth", "100",
-                               "--timeout", "120"], env=env, stdout=subprocess.PIPE, text=True)
+                               "--timeout", "300"], env=env, stdout=subprocess.PIPE, text=True)
     refiner = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--dds", *common, "--cameras",
                                 "cam0,cam1,cam2,cam3", "--window", "4", "--stride", "4", "--sensor-qos", "reliable",
-                                "--preset", "joints", "--idle-exit", "3", "--duration", "120"],
+                                "--preset", preset, "--idle-exit", "3", "--duration", "300"],
                                env=env, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -69,7 +69,7 @@ def _live(bag: Path, work: Path, domain: int) -> dict:
                 break
         subprocess.run([sys.executable, "-m", "avatarpose_ros.tools.play_bag", str(bag), *common, "--reliable",
                         "--wait-for", "1", "--wait", "30"], env=env, capture_output=True, timeout=120, check=True)
-        refiner.wait(timeout=60)
+        refiner.wait(timeout=300)
         time.sleep(1.0)
     finally:
         listen.terminate()
@@ -98,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bag", type=Path, default=REPO / "bags" / "handshake_18_01_19_01")
     p.add_argument("--skip-dds", action="store_true")
     p.add_argument("--skip-replay", action="store_true")
+    p.add_argument("--live-preset", default="joints", help="init preset of the live run (joints: no SMPL fit)")
     p.add_argument("--domain", type=int, default=150 + os.getpid() % 50)
     args = p.parse_args(argv)
     result = {"cpus": os.cpu_count(), "load_1min": round(os.getloadavg()[0], 2)}
@@ -108,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
             result["replay_init"]["initialiser_share"] = round(
                 result["baseline"]["initialiser_s"] / result["replay_init"]["wall_s"], 2)
         if not args.skip_dds:
-            result["live_dds"] = _live(args.bag, Path(tmp), args.domain)
+            result["live_dds"] = _live(args.bag, Path(tmp), args.domain, args.live_preset)
+            result["live_dds"]["preset"] = args.live_preset
     print(json.dumps(result))
     return 0
 
