@@ -138,6 +138,8 @@ class HashGridEncoding(torch.nn.Module):
             x: (..., 3) points in [0, 1]^3 (clamped), on the table's device.
         Returns:
             (..., levels * features_per_level) features in the table's dtype.
+        Raises:
+            AvatarError: points not (..., 3), on another device than the table, or NaN.
         """
         if x.shape[-1:] != (3,):
             raise AvatarError(f"HashGridEncoding expects points of shape (..., 3), got {tuple(x.shape)}")

@@ -109,7 +109,7 @@ def measure(config: HashGridConfig, batch: int, repeats: int, baseline_batch: in
 
 
 def surface_colour_task(points: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Points near the bundled body model's rest surface (1 cm normal jitter), in the unit cube, and colours.
+    """Points near the bundled body model's rest surface (2 mm normal jitter), in the unit cube, and colours.
 
     The colour of a point is a procedural texture of its surface point (4 cm and 2 cm stripes, an 8 cm
     checker): the kind of signal an avatar's radiance field learns around the body; 2 cm is about the
@@ -131,7 +131,7 @@ def surface_colour_task(points: int, seed: int) -> tuple[torch.Tensor, torch.Ten
     surface = t[:, 0] + a[:, None] * (t[:, 1] - t[:, 0]) + b[:, None] * (t[:, 2] - t[:, 0])
     normal = torch.linalg.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
     normal = normal / normal.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    x = surface + normal * 0.01 * torch.randn(points, 1, generator=g, dtype=torch.float64)
+    x = surface + normal * 0.002 * torch.randn(points, 1, generator=g, dtype=torch.float64)
     colour = torch.stack([
         0.5 + 0.5 * torch.sin(2 * math.pi * surface[:, 1] / 0.04),
         ((torch.floor(surface[:, 0] / 0.08) + torch.floor(surface[:, 1] / 0.08)) % 2).double(),

@@ -1,11 +1,13 @@
 // Fused multiresolution hash-grid encoding on CPU: forward and backward, OpenMP over sample blocks.
 //
-// Plain C ABI (called through ctypes), no torch headers: the file compiles in about a second.
+// Plain C ABI (called through ctypes), no torch headers: the file compiles in seconds, not the ~40 s of a
+// torch extension module.
 // Conventions are those of avatarpose_core/avatar/hash_kernels.py.
 // Speed: samples are processed in blocks, level by level inside a block, so each inner loop reads one
 // level's table and has no branches: the compiler vectorises it (gathers) with -march=native.
 // The backward avoids atomics: thread 0 accumulates into the output gradient, every other thread into a
-// private buffer the size of the table (kept between calls), summed into the output at the end.
+// private buffer the size of the table (kept between calls), summed into the output at the end; an
+// `omp atomic` add instead made the table backward ~5x slower (uncontended atomics stop vectorisation).
 #include <omp.h>
 
 #include <algorithm>

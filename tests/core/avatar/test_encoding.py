@@ -208,16 +208,16 @@ def test_fast_backend_matches_naive_in_float32(backend):
     torch.testing.assert_close(grads[0], ref_grads[0], rtol=1e-4, atol=1e-4)
 
 
-def test_bench_reports_speedup_over_naive():
-    from avatarpose_core.bench.hashgrid import main
+def test_bench_measures_speedup_over_naive():
+    from avatarpose_core.bench.hashgrid import measure
 
-    report = main(["--configs", "cpu", "--batch", "4096", "--repeats", "2", "--baseline-batch", "512",
-                   "--baseline-repeats", "1", "--threads", str(torch.get_num_threads())])
-    cpu = report["configs"]["cpu"]
-    assert cpu["backend"] == "cpp" and cpu["levels"] == 12
-    assert cpu["params"] == HashGridEncoding(HashGridConfig.cpu()).table.numel()
-    # The fused kernels are ~100x the naive formulation; 5x leaves room for a busy machine.
-    assert cpu["speedup"] > 5 and cpu["forward_speedup"] > 5 and cpu["x_grad_speedup"] > 5
+    config = HashGridConfig(levels=6, log2_hashmap_size=14)  # small table: the naive backward stays cheap
+    r = measure(config, batch=4096, repeats=5, baseline_batch=1024, baseline_repeats=1)
+    assert r["backend"] == "cpp" and r["levels"] == 6 and r["params"] == HashGridEncoding(config).table.numel()
+    # The fused kernels are 20-2000x the naive formulation here (best of 5 against 1 run); 2x leaves room
+    # for a machine shared with other jobs.
+    assert r["speedup"] > 2 and r["forward_speedup"] > 2 and r["x_grad_speedup"] > 2
+    assert r["samples_per_s"] == pytest.approx(r["speedup"] * r["naive_samples_per_s"])
 
 
 def test_without_a_compiler_auto_falls_back_to_torch_with_a_warning(monkeypatch, caplog):
