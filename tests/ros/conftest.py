@@ -28,11 +28,6 @@ def replay(sample_bag, tmp_path_factory):
     return run
 
 
-def domain_id(offset: int) -> int:
-    """A DDS domain id of this test process (0..232 are valid), distinct per test by `offset`."""
-    return 20 + (os.getpid() * 7 + offset) % 200
-
-
 @pytest.fixture
 def loopback_env(tmp_path):
     """Environment of child processes: cyclonedds on 127.0.0.1 only, no multicast, large messages."""

@@ -10,7 +10,8 @@ from avatarpose_core.rosmsg.qos import qos_name_of
 Edit = Callable[[str, int, object], Iterable[tuple[str, int, object]]]
 
 
-def rewrite_bag(src: Path, dst: Path, edit: Edit, *, reorder: Callable[[list], list] | None = None) -> Path:
+def rewrite_bag(src: Path, dst: Path, edit: Edit, *, reorder: Callable[[list], list] | None = None,
+                storage: str = "mcap") -> Path:
     """Copy `src` to `dst`, each message through `edit(topic, stamp, msg)` -> the messages to write instead
     (none to drop it); `reorder` may then permute the list of (topic, stamp, msg) before writing."""
     with BagReader(src) as reader:
@@ -18,7 +19,7 @@ def rewrite_bag(src: Path, dst: Path, edit: Edit, *, reorder: Callable[[list], l
         out = [m for topic, _, stamp, msg in reader.messages() for m in edit(topic, stamp, msg)]
     if reorder is not None:
         out = reorder(out)
-    with BagWriter(dst) as writer:
+    with BagWriter(dst, storage=storage) as writer:
         for name, info in topics.items():
             if any(t == name for t, _, _ in out):
                 writer.add_topic(name, info.msgtype, qos=next((q for q in map(qos_name_of, info.qos) if q), None))

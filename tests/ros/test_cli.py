@@ -35,6 +35,11 @@ def test_out_without_bag_and_full_stage_are_clear_errors(capsys, sample_bag, tmp
     assert "stage 'full'" in capsys.readouterr().err and not (tmp_path / "o").exists()
 
 
+def test_dds_without_cameras_says_what_to_give(capsys):
+    assert main(["--dds", "--domain", "3"]) == 1
+    assert "--cameras cam0,cam1" in capsys.readouterr().err
+
+
 def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--bag", str(sample_bag), "--out", str(out),

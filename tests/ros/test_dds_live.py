@@ -12,7 +12,7 @@ import time
 import pytest
 
 from avatarpose_core.rosmsg import BagReader, get_typestore, rgb_to_image
-from conftest import domain_id
+from ros_dds_ids import domain_id
 
 pytest.importorskip("cyclonedds")
 CAMERAS = "cam0,cam1,cam2,cam3"

@@ -68,3 +68,10 @@ def test_copy_inputs_keeps_the_input_topics_with_their_qos(sample_bag, tmp_path)
     with BagReader(run.output) as out, BagReader(sample_bag) as src:
         for name, topic in src.topics.items():
             assert out.topics[name].count == topic.count and out.topics[name].qos == topic.qos, name
+
+
+def test_sqlite3_bags_are_read_too(sample_bag, tmp_path):
+    src = rewrite_bag(sample_bag, tmp_path / "in", keypoints_only(keep), storage="sqlite3")
+    assert next(src.glob("*.db3"))
+    run = run_bag(src, tmp_path / "out", FAST, progress=False)
+    assert len(run.results) == 16 and run.scores["init"] is None  # joints preset: no SMPL joints to compare
