@@ -5,7 +5,11 @@ Inside/outside comes from the closest surface point and the angle-weighted pseud
 feature it lies on (face, edge or vertex; Baerentzen & Aanaes 2005), which is exact for a closed
 manifold mesh. Only points inside the mesh's bounding box whose nearest vertex normal faces away are
 tested (this misses depths below about one edge length, ~1 cm, never deeper ones), each against the
-faces around its nearest vertices. `winding_numbers` is the slow O(points x faces) reference the tests compare with.
+faces around its nearest vertices. `winding_numbers` is the slow O(points x faces) reference the
+tests compare with. `avatarpose_core.body.interpenetration` measures the same depths (tests check
+they agree to 0.5 mm);
+this numpy version skips shallow points and is 50-85x faster on two touching bodies, which the
+separation loop and the procedural placement (dozens of queries per motion) need.
 """
 
 from __future__ import annotations
