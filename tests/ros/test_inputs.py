@@ -75,3 +75,9 @@ def test_sqlite3_bags_are_read_too(sample_bag, tmp_path):
     assert next(src.glob("*.db3"))
     run = run_bag(src, tmp_path / "out", FAST, progress=False)
     assert len(run.results) == 16 and run.scores["init"] is None  # joints preset: no SMPL joints to compare
+
+
+def test_offline_mode_is_one_window_of_the_whole_bag(sample_bag, tmp_path):
+    run = run_bag(sample_bag, tmp_path / "out", FAST.replace(window=4, stride=4, offline=True), progress=False)
+    assert [w.frames for w in run.pipeline.stats.windows] == [16]
+    assert len(run.results) == 16
