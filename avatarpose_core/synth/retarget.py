@@ -129,8 +129,16 @@ def _contact_pairs(raw: np.ndarray, config: RetargetConfig) -> ContactPairs:
         for b in range(a + 1, raw.shape[0]):
             d = np.linalg.norm(raw[a][:, joints, None] - raw[b][:, None, joints], axis=-1)  # (T, J, J)
             weight = np.clip((config.contact_none_m - d) / span, 0.0, 1.0)
+            # contacts made by a hand, each with the other's nearest joint only (over-constraining an
+            # arm to several joints of the other body would bend it away from the capture)
             hand = np.isin(joints, HAND_JOINTS)
-            weight[:, ~hand[:, None] & ~hand[None, :]] = 0.0  # contacts made by a hand
+            T = d.shape[0]
+            keep = np.zeros_like(weight, dtype=bool)
+            frames = np.arange(T)[:, None]
+            for i in np.flatnonzero(hand):
+                keep[frames, i, np.argmin(d[:, i, :], axis=1)[:, None]] = True
+                keep[frames, np.argmin(d[:, :, i], axis=1)[:, None], i] = True
+            weight = np.where(keep, weight, 0.0)
             for ia, ib in zip(*np.nonzero(weight.any(0))):
                 rows.append((a, joints[ia], b, joints[ib], weight[:, ia, ib],
                              raw[a][:, joints[ia]] - raw[b][:, joints[ib]]))
