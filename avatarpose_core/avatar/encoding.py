@@ -11,17 +11,19 @@ Backends, numerically interchangeable (tests/core/avatar/test_encoding.py):
   - ``"cpp"``: fused OpenMP C++ kernels for CPU tensors, built once per machine at first use.
   - ``"auto"``: ``"cpp"`` for CPU tensors when the extension builds, else ``"torch"``.
 
-Configurations: ``HashGridConfig.release()`` is Instant-NGP's (16 levels x 2, 2^19 rows, 13.1 M
-parameters), for a GPU. ``HashGridConfig.cpu()`` (12 levels x 2, 2^16 rows, resolutions 16 .. 1383,
-1.3 M parameters) is for training on 2 CPU cores, because
+Configurations: ``HashGridConfig.release()`` is Instant-NGP's (16 levels x 2, 2^19 rows, resolutions
+16 .. 7006, 13.1 M parameters), for a GPU. ``HashGridConfig.cpu()`` (12 levels x 2, 2^16 rows,
+per-level scale 1.37: resolutions 16 .. 510, 1.3 M parameters) is for training on 2 CPU cores, because
   - the cost per sample is proportional to the levels, and a 2^16-row level (512 KB) stays in a core's
     L2 cache while the kernels sweep a block of samples through it, where a 2^19-row level (4 MB) does
-    not: forward + backward per sample is ~1.5-4x the release's (``python -m avatarpose_core.bench.hashgrid``);
-  - the optimiser's step is per parameter (Adam reads and writes 4 table-sized tensors), and at 13 M
-    parameters it costs more than the encoding at CPU batch sizes;
-  - what it gives up is detail CPU-sized views cannot show: at 256 x 192 a person spans ~150 px, about
-    1.1 cm per pixel, while the 12th level already has 1.4 mm cells over a ~1.9 m canonical cube, and
-    the release's finer levels only hash more surface vertices into the same rows.
+    not; forward + backward per sample measured 1.5x the release's (``bench/hashgrid.py``, same run);
+  - the optimiser's step is per parameter (Adam reads and writes 4 table-sized tensors): 10x fewer;
+  - it gives up detail that CPU-sized views cannot show: at 256 x 192 a person spans ~150 px, about
+    1.1 cm per pixel, and 510 cells over a ~1.9 m canonical cube are 3.7 mm. Finer levels on a 2^16
+    table mostly collide: ~2 m^2 of body surface covers ~150 k vertices at 3.7 mm, ~1 M at 1.4 mm.
+    On a body-surface colour field with 2 cm detail (``bench/hashgrid.py --fit-steps 400``, 8192
+    points a step) the held-out PSNR was 20.5 dB for this configuration, 19.6 dB with Instant-NGP's
+    scale 1.5 (finest 1383) and 18.4 dB with 8 levels x 2^15 rows.
 """
 from __future__ import annotations
 
@@ -86,8 +88,8 @@ class HashGridConfig:
 
     @classmethod
     def cpu(cls, **overrides) -> HashGridConfig:
-        """Sized for training on 2 CPU cores (why: module docstring): 12 levels x 2, 2^16 rows, finest 1383."""
-        return cls(**{"levels": 12, "log2_hashmap_size": 16, **overrides})
+        """Sized for training on 2 CPU cores (why: module docstring): 12 levels x 2, 2^16 rows, finest 510."""
+        return cls(**{"levels": 12, "log2_hashmap_size": 16, "per_level_scale": 1.37, **overrides})
 
     @property
     def output_dim(self) -> int:

@@ -36,10 +36,9 @@ CONFIGS = {
     "release": HashGridConfig.release(),
     "cpu": HashGridConfig.cpu(),
     # alternatives the CPU configuration was chosen against (see HashGridConfig.cpu)
+    "cpu_scale_1.5": HashGridConfig.cpu(per_level_scale=1.5),  # Instant-NGP's growth: finest 1383
     "cpu_2^18": HashGridConfig.cpu(log2_hashmap_size=18),
-    "cpu_8_levels": HashGridConfig.cpu(levels=8, log2_hashmap_size=15),
-    "cpu_finest_512": HashGridConfig.cpu(per_level_scale=1.37),
-    "cpu_8_levels_finest_512": HashGridConfig.cpu(levels=8, per_level_scale=1.64),
+    "cpu_8_levels": HashGridConfig.cpu(levels=8, log2_hashmap_size=15, per_level_scale=1.5),
 }
 BACKENDS = ("auto", "torch", "naive")
 MODES = ("forward", "train", "train_x")  # train: grads w.r.t. the table; train_x: also w.r.t. the points

@@ -1,7 +1,7 @@
 // Fused multiresolution hash-grid encoding on CPU: forward and backward, OpenMP over sample blocks.
 //
-// Plain C ABI (called through ctypes), no torch headers: the file compiles in seconds, not the ~40 s of a
-// torch extension module.
+// Plain C ABI (called through ctypes), no torch headers: on the shared 2-core machine this file compiled
+// in ~5-13 s, where a file including only <torch/extension.h> took 131 s.
 // Conventions are those of avatarpose_core/avatar/hash_kernels.py.
 // Speed: samples are processed in blocks, level by level inside a block, so each inner loop reads one
 // level's table and has no branches: the compiler vectorises it (gathers) with -march=native.
