@@ -94,7 +94,7 @@ def print_summary(run) -> None:
         if score is None:
             print(f"  {stage}: no comparable /groundtruth/people in the bag")
         else:
-            print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm ({score.compared_on}) over {score.frames} frames; ground-truth people "
+            print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm ({score.compared_on} joints) over {score.frames} frames; ground-truth people "
                   f"found {score.found}/{score.gt_people} (all found in {score.frames_all_found}/{score.frames} frames)")
     for warning in run.warnings:
         print(f"  warning: {warning}")

@@ -24,8 +24,9 @@ from avatarpose_core.metrics import evaluate_frames
 
 log = logging.getLogger(__name__)
 
-VARIANTS = {"triangulated": dict(fit_smpl=False), "smpl_fit_3d": dict(fit_smpl=True),
-            "smpl_fit_2d": dict(fit_smpl=True, refine_2d=True)}
+# Scored in the detector's joint set, so the SMPL variants publish the fitted mesh's keypoints in it.
+VARIANTS = {"triangulated": dict(fit_smpl=False), "smpl_fit_3d": dict(fit_smpl=True, output_joints="skeleton"),
+            "smpl_fit_2d": dict(fit_smpl=True, refine_2d=True, output_joints="skeleton")}
 
 
 #: PCP is scored on the body's limbs; the few-centimetre face and toe bones of BODY_25/COCO would dominate it.

@@ -12,8 +12,9 @@ import logging
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import torch
 
-from avatarpose_core.body import load_body_model
+from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.capture.frames import MultiViewFrame
 from avatarpose_core.init.association import ViewGeometry, anchor_costs
@@ -39,6 +40,10 @@ class InitConfig:
     refine_2d: bool = False                 # the paper's "SMPL fitted to 2D" baseline after the 3D fit
     fit_2d: Fit2DConfig = field(default_factory=Fit2DConfig)
     image_margin: float = 0.0               # keypoints up to this far outside the image are kept (pixels)
+    # Joints published with a fitted person: "smpl24" (the body model's 24 joints, as the ground truth and
+    # every output carry them, so they compare directly), another joint set name regressed from the fitted
+    # mesh, or "skeleton" (the input detector's skeleton). People without a fit always carry the skeleton.
+    output_joints: str = "smpl24"
 
 
 class Initialiser:
@@ -56,6 +61,8 @@ class Initialiser:
         if config.fit_smpl and body_model is None:
             body_model = load_body_model()
         self.body_model = body_model
+        if config.output_joints not in ("smpl24", "skeleton"):
+            get_joint_set(config.output_joints)          # unknown names fail here, not mid-run
         self.geometry = ViewGeometry.from_cameras([cameras[n] for n in self.names])
         self.skeleton: str | None = None
         self.tracker: MultiPersonTracker | None = None
@@ -132,9 +139,9 @@ class Initialiser:
                     continue
                 conf = float(np.clip(seq.confidence[t, k], 0.0, 1.0))
                 if tid in fits:
-                    fit, row = fits[tid]
+                    fit, row, published, joint_set = fits[tid]
                     people.append(PersonPose(tid, fit.betas[row], fit.global_orient[row, k], fit.body_pose[row, k],
-                                             fit.transl[row, k], fit.joints[row, k], self.skeleton, conf,
+                                             fit.transl[row, k], published[row, k], joint_set, conf,
                                              self.body_model.model_id))
                 else:
                     people.append(PersonPose(tid, np.zeros(10), np.zeros(3), np.zeros(69),
@@ -159,11 +166,29 @@ class Initialiser:
                 fit = fit_smpl_to_2d(self.body_model, [self.cameras[n] for n in self.names],
                                      self._track_keypoints(seq, rows, views), self.skeleton, fit,
                                      self.config.fit_2d, undistorted=True)
+            published, joint_set = self._published_joints(fit)
             for r, t in enumerate(rows):
                 tid = int(seq.track_ids[t])
                 self.betas.setdefault(tid, fit.betas[r].copy())
-                fits[tid] = (fit, r)
+                fits[tid] = (fit, r, published, joint_set)
         return fits
+
+    def _published_joints(self, fit) -> tuple[np.ndarray, str]:
+        """(P, F, J, 3) joints to publish with the fitted people, and their joint-set name."""
+        if self.config.output_joints == "skeleton":
+            return fit.joints, self.skeleton
+        P, F = fit.global_orient.shape[:2]
+        model = self.body_model
+        dev, dt = model.v_template.device, model.v_template.dtype
+
+        def flat(a: np.ndarray) -> torch.Tensor:
+            return torch.as_tensor(a.reshape(P * F, -1), dtype=dt, device=dev)
+        with torch.no_grad():
+            out = model(flat(np.repeat(fit.betas[:, None], F, axis=1)), flat(fit.global_orient),
+                        flat(fit.body_pose), flat(fit.transl))
+            joints = out.joints if self.config.output_joints == "smpl24" else \
+                model.keypoints(out.vertices, out.joints, self.config.output_joints)
+        return joints.double().cpu().numpy().reshape(P, F, -1, 3), self.config.output_joints
 
     def _track_keypoints(self, seq, rows, views) -> np.ndarray:
         """(P, F, V, J, 3) 2D keypoints of each track: the detection nearest its projected joints."""

@@ -158,8 +158,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                 bar.update(pipeline.stats.frames - bar.n)
         run.results = pipeline.results or []
         _fill_counts(run, pipeline)
-        body_model = next((st.body_model for st in pipeline.stages if getattr(st, "body_model", None)), None)
-        run.scores[config.stage] = score_against_ground_truth(run.results, truth, int(config.slop * 1e9), body_model)
+        run.scores[config.stage] = score_against_ground_truth(run.results, truth, int(config.slop * 1e9))
         run.picture = write_picture(picture, pipeline)
         for key, count in pipeline.assembler.problems.items():
             run.warnings.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")

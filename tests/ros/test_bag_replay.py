@@ -66,7 +66,7 @@ def test_replay_output_reads_back_with_foxglove_mcap_ros2(replay):
             seen.setdefault(channel.topic, []).append(msg)
     assert len(seen["/avatarpose/people"]) == 16
     person = seen["/avatarpose/people"][0].people[0]
-    assert len(person.betas) == 10 and len(person.body_pose) == 69 and person.joint_set == "body25"
+    assert len(person.betas) == 10 and len(person.body_pose) == 69 and person.joint_set == "smpl24" and len(person.joints) == 24
     markers = seen["/avatarpose/markers"][0].markers
     assert markers[0].action == 3 and {m.ns for m in markers[1:]} == {"person_0", "person_1"}
     status = seen["/diagnostics"][0].status[0]
@@ -92,5 +92,5 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
         mine = ours[frame.stamp_ns]
         assert [p.track_id for p in mine.people] == [p.track_id for p in frame.people]
         np.testing.assert_allclose(mine.joints_array(), frame.joints_array(), atol=1e-9)
-    want = score_against_ground_truth(direct, truth, 1_000_000, body)
+    want = score_against_ground_truth(direct, truth, 1_000_000)
     assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-5)  # SMPL params travel as float32

@@ -42,7 +42,7 @@ def model():
 def test_windows_keep_track_ids_and_shapes(model):
     cams = ring(4)
     _, truth = smpl_people(model, P=2, F=8)                  # (2, 8, 25, 3) body model keypoints
-    config = InitConfig(temporal=TemporalConfig(sigma=0.0))   # exact 2D: smoothing could only blur
+    config = InitConfig(temporal=TemporalConfig(sigma=0.0), output_joints="skeleton")  # exact 2D: no smoothing
     init = Initialiser({c.name: c for c in cams}, config, body_model=model)
     frames = [make_frame(cams, f, list(truth[:, f])) for f in range(8)]
     first, second = init.process_window(frames[:4]), init.process_window(frames[4:])
@@ -110,10 +110,19 @@ def test_coco17_stream_is_tracked_and_fitted(model):
             PersonKeypoints2D.from_array(observe(c, X[to_coco]).astype(np.float32), "coco17") for X in walkers(f)])
             for c in cams}
         frames.append(MultiViewFrame(f, f, views))
-    config = InitConfig(smpl_fit=SMPLFitConfig(shape_iterations=10, global_iterations=5, pose_iterations=10))
+    fast = SMPLFitConfig(shape_iterations=10, global_iterations=5, pose_iterations=10)
+    config = InitConfig(smpl_fit=fast, output_joints="skeleton")
     out = Initialiser({c.name: c for c in cams}, config, body_model=model).process_window(frames)
     assert [len(p) for p in out] == [2, 2, 2]
     person = out[0].people[0]
     assert person.joint_set == "coco17" and person.joints.shape == (17, 3)
     err = min(np.linalg.norm(person.joints - X[to_coco], axis=1).mean() for X in walkers(0))
     assert err < 0.1                                    # SMPL keypoints near a hand-made skeleton
+
+    # By default fitted people carry the body model's 24 SMPL joints, those of their own parameters.
+    default = Initialiser({c.name: c for c in cams}, InitConfig(smpl_fit=fast), body_model=model)
+    person = default.process_window(frames)[0].people[0]
+    assert person.joint_set == "smpl24" and person.joints.shape == (24, 3)
+    f = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float32)[None])
+    posed = model(f(person.betas), f(person.global_orient), f(person.body_pose), f(person.transl)).joints[0]
+    assert np.allclose(person.joints, posed.numpy(), atol=1e-5)
