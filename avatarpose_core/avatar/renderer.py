@@ -115,7 +115,8 @@ class LayeredRenderer:
                 T0 = transmittance(sigma0, delta0, ray_index[order])
                 order = order[(sigma0 > 0) & (T0 > cfg.min_transmittance)]
         ray_index, t, person, local = ray_index[order], t[order], person[order], local[order]
-        logger.debug("render: %d rays, %d samples after skipping, %d evaluated", num_rays, sum(s.t.numel() for s, _ in people), order.numel())
+        logger.debug("render: %d rays, %d samples after skipping, %d evaluated", num_rays,
+                     sum(s.t.numel() for s, _ in people), order.numel())
         # 3. Full field with gradients on the survivors, person by person, back in depth order.
         values, positions = [], []
         for p, (avatar, body, (s, found)) in enumerate(zip(avatars, bodies, people)):

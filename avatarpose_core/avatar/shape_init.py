@@ -39,8 +39,9 @@ def inside_labels(points: np.ndarray, vertices: np.ndarray, normals: np.ndarray)
 def fit_field_to_body(field: torch.nn.Module, vertices: torch.Tensor, faces: torch.Tensor, steps: int,
                       colours: np.ndarray | None = None, seen: np.ndarray | None = None, shell: float = 0.05,
                       batch: int = 2048, lr: float = 1e-2, density_weight: float = 10.0, seed: int = 0) -> float:
-    """Fit the field to the canonical body: 1 cm of the inside opaque and the outside empty at points
-    within about `shell` metres of the surface, and (if given) the colour of the nearest vertex.
+    """Fit the field to the canonical body: 1 cm of the inside opaque and 10 cm of the outside clear at points
+    up to `shell` metres inside and 1.2 `shell` outside the surface, and (if given) the colour of the
+    nearest vertex.
 
     Args:
         field: a field with `density(x)` and `forward(x) -> (sigma, rgb)` (trained in place).
@@ -55,8 +56,12 @@ def fit_field_to_body(field: torch.nn.Module, vertices: torch.Tensor, faces: tor
     v = vertices.detach().cpu().double().numpy()
     normals = vertex_normals(v, faces.cpu().numpy().astype(np.int64))
     rng = np.random.default_rng(seed)
-    count = batch * 4
-    points = v[rng.integers(len(v), size=count)] + rng.normal(scale=shell / 2, size=(count, 3))
+    count = batch * steps  # every step sees fresh points (a small reused pool is fitted, not the body)
+    # Points along the vertex normals over the whole shell the deformer accepts (untrained regions would
+    # keep the initial fog), jittered tangentially.
+    pick = rng.integers(len(v), size=count)
+    offset = rng.uniform(-shell, 1.2 * shell, size=(count, 1))
+    points = v[pick] + offset * normals[pick] + rng.normal(scale=0.01, size=(count, 3))
     labels, nearest = inside_labels(points, v, normals)
     x = torch.as_tensor(points, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
@@ -64,18 +69,20 @@ def fit_field_to_body(field: torch.nn.Module, vertices: torch.Tensor, faces: tor
         c = torch.as_tensor(colours[nearest], dtype=torch.float32)
         w = torch.as_tensor((seen[nearest] if seen is not None else np.ones(count, bool)), dtype=torch.float32)
     params = [p for p in field.parameters() if p.requires_grad]
-    opt = torch.optim.Adam(params, lr=lr, betas=(0.9, 0.99), eps=1e-15)
-    gen = torch.Generator().manual_seed(seed)
+    opt = torch.optim.Adam(params, lr=lr, betas=(0.9, 0.99), eps=1e-15, fused=True)
     accuracy = 0.0
-    for _ in range(steps):
-        pick = torch.randint(count, (batch,), generator=gen)
+    for k in range(steps):
+        pick = torch.arange(k * batch, (k + 1) * batch)
         if colours is None:
             sigma, rgb = field.density(x[pick]), None
         else:
             sigma, rgb = field(x[pick])
-        alpha = 1.0 - torch.exp(-torch.relu(sigma) * 0.01)  # opacity of 1 cm: ~1 inside, ~0 outside
+        # Inside: 1 cm opaque. Outside: 10 cm transparent, so that no faint tail survives that a grazing
+        # ray would accumulate into a fattened silhouette.
+        alpha = 1.0 - torch.exp(-torch.relu(sigma) * 0.01)
+        alpha_long = 1.0 - torch.exp(-torch.relu(sigma) * 0.1)
         target = y[pick]
-        loss = density_weight * ((alpha - target) ** 2).mean()
+        loss = density_weight * (target * (1.0 - alpha) ** 2 + (1.0 - target) * alpha_long ** 2).mean()
         if rgb is not None:
             loss = loss + (w[pick, None] * (rgb - c[pick]) ** 2).sum() / w[pick].sum().clamp_min(1.0)
         opt.zero_grad(set_to_none=True)

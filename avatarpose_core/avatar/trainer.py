@@ -90,7 +90,7 @@ PRESETS: dict[str, AvatarTrainerConfig] = {
                             occupancy=OccupancyConfig()),
         renderer=RendererConfig(sampler=SamplerConfig(min_step=0.01, max_samples=128)),
         iterations=2000, views_per_step=1, patches_per_person=4, patch_size=12, box_rays=128, lr=1e-2,
-        occupancy_update_every=25, occupancy_warmup=1, field_init_steps=80, time_limit_s=120.0,
+        occupancy_update_every=25, occupancy_warmup=1, field_init_steps=200, time_limit_s=120.0,
     ),
 }
 

@@ -1,9 +1,10 @@
 """Avatar learning on a synthetic capture with ground-truth poses: held-out view quality versus wall time.
 
-    python -m avatarpose_core.bench.avatar [--budget 120] [--preset cpu_fast] [--threads N] [--out out]
+    python -m avatarpose_core.bench.avatar [--budget 120] [--preset cpu_fast] [--threads 1] [--out out]
 
-Makes a 2-person capture of a real handshake (CMU mocap 18_01/19_01 from ../shared/data; 5 cameras, 8 frames, 256x192, exact masks), trains one avatar per person on
-cam0..cam3 with the ground-truth poses for `--budget` seconds of training wall time, and scores the
+Makes a 2-person capture of a real handshake (CMU mocap 18_01/19_01 from ../shared/data; 5 cameras,
+8 frames, 256x192, exact masks), trains one avatar per person on cam0..cam3 with the ground-truth poses
+for `--budget` seconds of training wall time (set-up and field initialisation included), and scores the
 held-out cam4 along the way: PSNR inside the people's bounding box against the masked ground truth and
 the IoU of rendered opacity > 0.5 with the union mask. Then times full-image rendering of the two
 people with and without occupancy-grid skipping (the baseline, same run), saves the rendered held-out
@@ -53,7 +54,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=float, default=120.0, help="training wall seconds")
     parser.add_argument("--preset", default="cpu_fast")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads (default 1: on a shared 2-core machine 2 OpenMP threads ran "
+                             "~80x fewer steps in 60 s, 3 vs 260; 0 keeps torch's default)")
     parser.add_argument("--checkpoints", default="15,30,60,90,120", help="training seconds to score at")
     parser.add_argument("--out", default="out", help="folder of the PNG")
     parser.add_argument("--seed", type=int, default=0)

@@ -82,3 +82,29 @@ def test_pose_gradient_points_back_to_the_true_pose(toy_body):
     loss.backward()
     assert shifted[3].grad[0, 0] > 0  # descending moves the body back towards x = 0
     assert isinstance(avatar.field, BlobField)
+
+
+def test_pose_gradients_through_the_bundled_body_model():
+    from avatarpose_core.body import load_body_model
+
+    body_model = load_body_model()
+    torch.manual_seed(0)
+    betas = torch.zeros(1, 10)
+    params = [betas.clone(), torch.tensor([[math.pi / 2, 0.0, 0.0]]), torch.zeros(1, 69) + 0.05,
+              torch.tensor([[0.0, 0.0, 1.0]])]
+    params = [p.requires_grad_(True) for p in params]
+    cfg = AvatarConfig(field=FieldConfig(encoding=HashGridConfig(levels=4, log2_hashmap_size=12, init_scale=1.0)))
+    avatar = PersonAvatar.create(body_model, betas[0], cfg)
+    bodies = pose_bodies(body_model, *params)
+    avatar.init_occupancy([b.detached() for b in bodies])
+    cam = look_at_camera("cam0", [3.0, 0.0, 1.0], [0.0, 0.0, 1.0], 24, 32, 40.0)
+    o, d = camera_pixel_rays(cam)
+    out = LayeredRenderer().render(o, d, [avatar], bodies)
+    assert out.opacity.max() > 0.5
+    (out.rgb.mean() + out.opacity.mean()).backward()
+    for name, p in zip(("betas", "global_orient", "body_pose", "transl"), params):
+        assert p.grad is not None and torch.isfinite(p.grad).all() and p.grad.abs().sum() > 0, name
+    # the posed vertices map back onto the canonical Da-pose body
+    x_c, keep = InverseLBSDeformer()(bodies[0].vertices.detach(), bodies[0])
+    canon = canonical_vertices(body_model, betas, math.pi / 6)[0]
+    assert keep.numel() == canon.shape[0] and (x_c - canon).norm(dim=-1).max() < 1e-3

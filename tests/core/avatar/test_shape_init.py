@@ -21,11 +21,11 @@ def body_model():
 def test_field_fitted_to_the_body_is_solid_inside_empty_outside_and_coloured(body_model):
     torch.manual_seed(0)
     canon = canonical_vertices(body_model, torch.zeros(1, 10), 0.5)[0]
-    field = CanonicalField(FieldConfig(encoding=HashGridConfig(levels=6, log2_hashmap_size=14)), canon)
+    field = CanonicalField(FieldConfig(encoding=HashGridConfig(levels=8, log2_hashmap_size=14)), canon)
     colours = np.tile([[0.9, 0.2, 0.1]], (len(canon), 1))
     seen = np.ones(len(canon), dtype=bool)
-    accuracy = fit_field_to_body(field, canon, body_model.faces, 80, colours, seen)
-    assert accuracy > 0.9
+    accuracy = fit_field_to_body(field, canon, body_model.faces, 150, colours, seen, batch=1024)
+    assert accuracy > 0.85  # on the last batch of fresh points (never seen before)
     v = canon.double().numpy()
     n = vertex_normals(v, body_model.faces.numpy())
     probe = np.concatenate([v[::50] - 0.02 * n[::50], v[::50] + 0.03 * n[::50]])
