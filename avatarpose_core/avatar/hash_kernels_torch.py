@@ -1,6 +1,6 @@
 """Hash-grid encoding in plain PyTorch: the naive reference and a vectorised fast path.
 
-``encode_naive`` is the textbook formulation (per level, per corner gathers, autograd backward); it is
+``encode_naive`` is the textbook formulation (per level, a gather of the 8 corners, autograd backward); it is
 the reference the other backends are tested against, and the baseline of ``bench/hashgrid.py``.
 ``encode_torch`` does all levels and corners in one gather with a hand-written backward
 (``index_add_`` into the table, analytic d(out)/dx); it is what runs on CUDA and the CPU fallback when
@@ -18,6 +18,8 @@ from .hash_kernels import HASH_PRIMES, GridLayout, corner_bits
 def encode_naive(x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> torch.Tensor:
     """Reference encoding, differentiable through autograd w.r.t. ``x`` and ``table``.
 
+    The plain PyTorch formulation (as per-level ``nn.Embedding`` implementations do it): per level, one
+    gather of the 8 corners and a weighted sum; autograd's backward scatters with ``index_add``.
     Args:
         x: (N, 3) points, clamped to [0, 1]^3 (zero gradient outside).
         table: (rows, F) features of all levels, rows = layout.rows.
@@ -27,24 +29,22 @@ def encode_naive(x: torch.Tensor, table: torch.Tensor, layout: GridLayout) -> to
     x = x.clamp(0.0, 1.0)
     bits = corner_bits(x.device)
     mask = layout.hashmap_size - 1
+    level_tables = table.split([layout.level_rows(level) for level in range(layout.levels)])
     outs = []
     for level, res in enumerate(layout.resolutions):
         pos = x * res
         cell = torch.floor(pos).clamp(max=res - 1)  # float, no gradient
         frac = pos - cell
-        cell = cell.long()
-        level_table = table.narrow(0, layout.offsets[level], layout.level_rows(level))
-        out = torch.zeros(x.shape[0], layout.features, dtype=table.dtype, device=x.device)
-        for corner in range(8):
-            b = bits[corner].tolist()
-            c = cell + bits[corner]
-            if layout.hashed[level]:
-                idx = (c[:, 0] * HASH_PRIMES[0] ^ c[:, 1] * HASH_PRIMES[1] ^ c[:, 2] * HASH_PRIMES[2]) & mask
-            else:
-                idx = c[:, 0] + (res + 1) * (c[:, 1] + (res + 1) * c[:, 2])
-            w = [frac[:, d] if b[d] else 1.0 - frac[:, d] for d in range(3)]
-            out = out + (w[0] * w[1] * w[2])[:, None] * level_table.index_select(0, idx)
-        outs.append(out)
+        c = cell.long()[:, None, :] + bits  # (N, 8, 3) corner vertices
+        if layout.hashed[level]:
+            idx = (c[..., 0] * HASH_PRIMES[0] ^ c[..., 1] * HASH_PRIMES[1] ^ c[..., 2] * HASH_PRIMES[2]) & mask
+        else:
+            idx = c[..., 0] + (res + 1) * (c[..., 1] + (res + 1) * c[..., 2])
+        f = frac[:, None, :]
+        w1 = torch.where(bits.bool(), f, 1.0 - f)  # (N, 8, 3)
+        w = w1[..., 0] * w1[..., 1] * w1[..., 2]
+        values = level_tables[level].index_select(0, idx.reshape(-1)).reshape(x.shape[0], 8, layout.features)
+        outs.append((w[..., None] * values).sum(dim=1))
     return torch.cat(outs, dim=1)
 
 

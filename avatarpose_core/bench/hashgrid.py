@@ -30,8 +30,6 @@ import torch
 
 from avatarpose_core.avatar.encoding import HashGridConfig, HashGridEncoding
 
-logger = logging.getLogger(__name__)
-
 CONFIGS = {
     "release": HashGridConfig.release(),
     "cpu": HashGridConfig.cpu(),
