@@ -1,10 +1,12 @@
 """Avatar learning from multi-view frames with given poses (the avatar stage of AvatarPose).
 
 Every step renders patches inside the union mask (plus uniform rays in the people's box, which teach
-empty space) from a few random (frame, camera) views with the layered renderer and minimises
-Huber colour + opacity-vs-mask + layer entropy + hard-surface terms + density outside the occupancy
-grid. Adam (lr 1e-3, betas (0.9, 0.99), eps 1e-15) with polynomial decay (1 - k/K)^1.5, as the release;
-with a time budget the decay runs over whichever of steps or time is further along.
+empty space) from random (frame, camera) views with the layered renderer and minimises Huber colour +
+opacity-vs-mask + layer entropy + hard-surface terms + density outside the occupancy grid. Adam (betas
+(0.9, 0.99), eps 1e-15) with polynomial decay (1 - k/K)^1.5 as the release; with a time budget the decay
+runs over whichever of steps or time is further along. Beyond the release (`field_init_steps` > 0, the
+"cpu_fast" preset): fresh fields first fit the canonical body mesh and the vertex colours seen in the
+training views (`shape_init`), so training starts from an opaque, roughly textured body.
 The avatars are kept in `AvatarTrainer.avatars` (track id -> PersonAvatar) so a later window, or the
 next avatar block of the alternating optimisation, warm-starts from them.
 """
