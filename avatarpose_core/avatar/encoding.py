@@ -16,7 +16,7 @@ Configurations: ``HashGridConfig.release()`` is Instant-NGP's (16 levels x 2, 2^
 per-level scale 1.37: resolutions 16 .. 510, 1.3 M parameters) is for training on 2 CPU cores, because
   - the cost per sample is proportional to the levels, and a 2^16-row level (512 KB) stays in a core's
     L2 cache while the kernels sweep a block of samples through it, where a 2^19-row level (4 MB) does
-    not; forward + backward per sample measured 1.5x the release's (``bench/hashgrid.py``, same run);
+    not: forward + backward per sample measured 1.5-2.8x the release's (interleaved runs, 2 threads);
   - the optimiser's step is per parameter (Adam reads and writes 4 table-sized tensors): 10x fewer;
   - it gives up detail that CPU-sized views cannot show: at 256 x 192 a person spans ~150 px, about
     1.1 cm per pixel, and 510 cells over a ~1.9 m canonical cube are 3.7 mm. Finer levels on a 2^16
