@@ -55,14 +55,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--budget", type=float, default=120.0, help="training wall seconds")
     parser.add_argument("--preset", default="cpu_fast")
     parser.add_argument("--threads", type=int, default=1,
-                        help="torch threads (default 1: on a shared 2-core machine 2 OpenMP threads ran "
-                             "~80x fewer steps in 60 s, 3 vs 260; 0 keeps torch's default)")
+                        help="torch threads (default 1: on the shared 2-core machine 2 OpenMP threads ran "
+                             "fewer training steps, 92 vs 322 in 30 s at load 2.5 and 3 vs 260 in 60 s at "
+                             "load 7; 0 keeps torch's default)")
     parser.add_argument("--checkpoints", default="15,30,60,90,120", help="training seconds to score at")
     parser.add_argument("--out", default="out", help="folder of the PNG")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    if args.threads:
+    if args.threads > 0:
         torch.set_num_threads(args.threads)
 
     t0 = time.perf_counter()
