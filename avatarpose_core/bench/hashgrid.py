@@ -29,10 +29,13 @@ from collections.abc import Callable
 import torch
 
 from avatarpose_core.avatar.encoding import HashGridConfig, HashGridEncoding
+from avatarpose_core.avatar.trainer import PRESETS
 
 CONFIGS = {
     "release": HashGridConfig.release(),
     "cpu": HashGridConfig.cpu(),
+    # what the avatar trainer's CPU preset (AvatarTrainerConfig.preset("cpu_fast")) actually trains with
+    "avatar_cpu_fast": PRESETS["cpu_fast"].avatar.field.encoding,
     # alternatives the CPU configuration was chosen against (see HashGridConfig.cpu)
     "cpu_scale_1.5": HashGridConfig.cpu(per_level_scale=1.5),  # Instant-NGP's growth: finest 1383
     "cpu_2^18": HashGridConfig.cpu(log2_hashmap_size=18),
@@ -190,7 +193,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--baseline-batch", type=int, default=8192, help="samples per call of naive/torch")
     parser.add_argument("--baseline-repeats", type=int, default=2)
-    parser.add_argument("--configs", default="release,cpu", help=f"comma-separated, from {sorted(CONFIGS)}")
+    parser.add_argument("--configs", default="release,cpu,avatar_cpu_fast", help=f"comma-separated, from {sorted(CONFIGS)}")
     parser.add_argument("--fit-steps", type=int, default=0,
                         help="also train each configuration this many steps on a body-surface colour field")
     parser.add_argument("--fresh-build", action="store_true", help="time a first build of the C++ kernels")
