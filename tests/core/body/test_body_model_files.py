@@ -12,30 +12,9 @@ import scipy.sparse
 import torch
 
 from avatarpose_core.body import BodyModelError, load_body_model
-from avatarpose_core.body.model_file import OPEN_MODEL_PATH
 from avatarpose_core.body.safe_pickle import load_smpl_pickle
 
-SMPL_V = 6890
-
-
-@pytest.fixture(scope="module")
-def smpl_like_arrays():
-    """SMPL keys and dtypes, 6,890 vertices (the open mesh cut down), with pose correctives, no regressors."""
-    with np.load(OPEN_MODEL_PATH) as npz:
-        a = {k: npz[k] for k in npz.files}
-    keep = np.all(a["f"] < SMPL_V, axis=1)
-    J = a["J_regressor"][:, :SMPL_V].astype(np.float64)
-    rng = np.random.default_rng(0)
-    return {
-        "v_template": a["v_template"][:SMPL_V].astype(np.float64),
-        "shapedirs": a["shapedirs"][:SMPL_V].astype(np.float64),
-        "posedirs": 1e-3 * rng.standard_normal((SMPL_V, 3, 207)),
-        "J_regressor": J / J.sum(1, keepdims=True),
-        "weights": a["weights"][:SMPL_V].astype(np.float64),
-        "kintree_table": np.stack([np.r_[2**32 - 1, a["kintree_table"].astype(np.int64)[0, 1:]], np.arange(24)]).astype(np.uint32),
-        "f": a["f"][keep].astype(np.uint32),
-    }
-
+SMPL_V = 6890  # vertices of a real SMPL mesh (the smpl_like_arrays fixture in tests/conftest.py)
 
 def _write_chumpy_pickle(path, arrays, extra=None, protocol=2):
     """Write a pickle like SMPL's: chumpy `Ch` objects (a stand-in registered as chumpy.ch.Ch), a CSC matrix."""

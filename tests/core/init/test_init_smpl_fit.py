@@ -69,3 +69,21 @@ def test_fit_to_2d_improves_a_perturbed_start(model):
     fit = fit_smpl_to_2d(model, cams, kp2d, "body25", start)
     err1 = np.linalg.norm(fit.joints - kp, axis=-1).mean()
     assert err0 > 0.025 and err1 < 0.5 * err0, (err0, err1)
+
+
+def test_fits_work_with_a_real_smpl_format_model(tmp_path, smpl_like_arrays):
+    """A user's SMPL file (6,890 vertices, pose correctives) goes through both fits like the open model."""
+    np.savez(tmp_path / "SMPL_NEUTRAL.npz", **smpl_like_arrays)
+    smpl = load_body_model(tmp_path / "SMPL_NEUTRAL.npz")
+    assert smpl.v_template.shape[0] == 6890
+    _, people = smpl_people(smpl)
+    rng = np.random.default_rng(0)
+    fit = fit_smpl_to_joints(smpl, people + rng.normal(scale=0.01, size=people.shape), np.ones(people.shape[:3]),
+                             "body25")
+    assert np.linalg.norm(fit.joints - people, axis=-1).mean() < 0.02     # 1 cm noise per joint
+    kp = people[:1, :4]
+    cams = ring(4)
+    kp2d = np.stack([np.stack([observe(c, kp[0, f]) for c in cams]) for f in range(4)])[None]
+    start = fit_smpl_to_joints(smpl, kp + 0.03, np.ones(kp.shape[:3]), "body25")
+    refined = fit_smpl_to_2d(smpl, cams, kp2d, "body25", start)
+    assert np.linalg.norm(refined.joints - kp, axis=-1).mean() < 0.5 * np.linalg.norm(start.joints - kp, axis=-1).mean()
