@@ -1,12 +1,13 @@
 """Initialisation on synthetic close-interaction captures: triangulated joints, the SMPL fit, the 2D fit.
 
-For each scene (`avatarpose_core.synth.scene.make_scene`), the initialiser runs on the simulated detector's
+For each scene (`avatarpose_core.synth.scene.make_scene`: the procedural contact motions and, where
+../shared/data is present, the three CMU two-person takes), the initialiser runs on the simulated detector's
 keypoints three ways: tracking + triangulation only, + SMPL fitted to the 3D joints, + the paper's "SMPL
 fitted to 2D" baseline. Each is scored against the scene's ground-truth keypoints in the detector's joint
 set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP (body limbs: the face and toe bones
 are left out), AP@50, recall, PCK@50 mm.
 
-    python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,dance_hold,...]
+    python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,18_01.bvh+19_01.bvh,...]
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import argparse
 import json
 import logging
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -68,9 +70,29 @@ def run_scene(config, body_model) -> dict:
     return result
 
 
+CMU_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu_interaction"
+
+
+CMU_PAIRS = "18_01.bvh+19_01.bvh,20_11.bvh+21_11.bvh,22_01.bvh+23_01.bvh"
+DEFAULT_SCENES = "hug,arm_over_shoulder,dance_hold" + (f",{CMU_PAIRS}" if CMU_DIR.is_dir() else "")
+
+
+def scene_motion(scene: str) -> tuple[str, ...]:
+    """A procedural motion name, or the two BVH paths of 'A.bvh+B.bvh'."""
+    if "+" not in scene:
+        return (scene,)
+    paths = [Path(p) if Path(p).exists() else CMU_DIR / p for p in scene.split("+")]
+    missing = [str(p) for p in paths if not p.exists()]
+    if missing:
+        raise SystemExit(f"init_synth: BVH file(s) not found: {', '.join(missing)}")
+    return tuple(str(p) for p in paths)
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--scenes", default="hug,arm_over_shoulder,dance_hold")
+    parser.add_argument("--scenes", default=DEFAULT_SCENES,
+                        help="comma-separated procedural motions and/or BVH pairs 'A.bvh+B.bvh' (looked up in "
+                             "../shared/data/cmu_interaction when not found as given), e.g. 18_01.bvh+19_01.bvh")
     parser.add_argument("--people", type=int, default=2)
     parser.add_argument("--frames", type=int, default=16)
     parser.add_argument("--cameras", type=int, default=4)
@@ -82,8 +104,8 @@ def main(argv: list[str] | None = None) -> dict:
     from avatarpose_core.synth.scene import SceneConfig
     body_model = load_body_model()
     results = [run_scene(SceneConfig(people=args.people, cameras=args.cameras, frames=args.frames,
-                                      motion=(motion,), seed=args.seed), body_model)
-               for motion in args.scenes.split(",")]
+                                      motion=scene_motion(scene), seed=args.seed), body_model)
+               for scene in args.scenes.split(",")]
     summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
                       for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50")} for name in VARIANTS}
     out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
