@@ -10,6 +10,8 @@ tracking + clean-up (file parsing excluded), wall clock and CPU time (this proce
     python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz] [--smpl-fit]
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
+A prediction's joints are NaN where that joint was not triangulated (a partly seen person): a scorer must
+skip or count them as wrong (ours counts them wrong), not average over them.
 `--smpl-fit` also scores SMPL fitted to the tracks (windows of 30 frames; BODY_25 keypoints of the fit).
 """
 from __future__ import annotations
@@ -37,6 +39,7 @@ log = logging.getLogger(__name__)
 DEFAULT_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "shelf_4da"
 FIRST_FRAME = 300
 PEER_FPS = 301 / 4.9
+PEER_AVERAGE_PCP = 97.92   # the peer's published average under this protocol: checks the scorer
 
 
 def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
@@ -136,6 +139,10 @@ def main(argv: list[str] | None = None) -> dict:
                  " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
     log.info("speed: %.1f frames/s wall (%.2f x the peer's %.0f), %.1f frames/s of CPU time; parsing %.2f s",
              fps, fps / PEER_FPS, PEER_FPS, cpu_fps, parse_s)
+    scorer_ok = abs(theirs.average - PEER_AVERAGE_PCP) < 0.005
+    if not scorer_ok:
+        log.warning("scorer check FAILED: the peer's output scores %.2f, expected %.2f", theirs.average,
+                    PEER_AVERAGE_PCP)
     if args.smpl_fit:
         t0 = time.perf_counter()
         fitted = smpl_fitted(seq)
@@ -148,7 +155,9 @@ def main(argv: list[str] | None = None) -> dict:
         write_npz(args.out, joints=joints, frame=frame, track=track)
         log.info("wrote %s (%d predictions, %d tracks)", args.out, len(joints), len(np.unique(track)))
     result = {"benchmark": "shelf", "frames": num_frames, "head_rule": args.head_rule,
-              "ours": ours.as_dict(), "peer_4da": theirs.as_dict(), "fps": round(fps, 1),
+              "ours": ours.as_dict(), "peer_4da": theirs.as_dict(),
+              "scorer_check": {"peer_average": round(theirs.average, 2), "expected": PEER_AVERAGE_PCP, "ok": scorer_ok},
+              "fps": round(fps, 1),
               "fps_ratio_to_peer": round(fps / PEER_FPS, 2),
               "cpu_fps": round(cpu_fps, 1), "parse_s": round(parse_s, 2),
               "tracks": int(len(seq.track_ids))}
