@@ -68,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         if target is not None and target.exists():
             print(f"error: {target} exists already; not overwriting it", file=sys.stderr)
             return 2
+    if len(args.motion) > 1 and args.people != SceneConfig().people:
+        print(f"warning: --people {args.people} is ignored: a BVH pair gives {len(args.motion)} people",
+              file=sys.stderr)
     from avatarpose_core.synth.export import write_bag, write_folder
     from avatarpose_core.synth.scene import make_scene
 
