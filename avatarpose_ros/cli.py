@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -116,8 +117,14 @@ def _run_bag(args, config) -> int:
     return 130 if run.interrupted else 1 if run.error else 0
 
 
+def _interrupt(signum, _frame) -> None:
+    """`kill` (SIGTERM) unwinds as Ctrl-C does, so partial outputs are finished or removed, never left behind."""
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    signal.signal(signal.SIGTERM, _interrupt)
     if argv and argv[0] in ("play", "listen"):
         module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
         return module.main(argv[1:])

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
@@ -58,8 +59,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupt(signum, _frame) -> None:
+    """`kill` (SIGTERM) unwinds as Ctrl-C does, so partial outputs are finished or removed, never left behind."""
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _interrupt)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.out is None and args.bag is None:
         print("error: give --out DIR and/or --bag PATH", file=sys.stderr)
@@ -82,14 +89,19 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         capture = make_scene(config, progress=True)
+        t_render = time.perf_counter() - t0
+        if args.out is not None:
+            log.info("wrote %s", write_folder(capture, args.out))
+        if args.bag is not None:
+            log.info("wrote %s", write_bag(capture, args.bag, storage=args.storage))
     except (SynthError, ValueError, FileNotFoundError) as exc:  # MotionError is a ValueError too
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    t_render = time.perf_counter() - t0
-    if args.out is not None:
-        log.info("wrote %s", write_folder(capture, args.out))
-    if args.bag is not None:
-        log.info("wrote %s", write_bag(capture, args.bag, storage=args.storage))
+    except KeyboardInterrupt:
+        done = [str(p) for p in (args.out, args.bag) if p is not None and p.exists()]
+        print(f"interrupted; {'finished before it: ' + ', '.join(done) if done else 'nothing written'}",
+              file=sys.stderr)
+        return 130
     total = time.perf_counter() - t0
     print(f"{capture.motion_name}: {len(capture.ground_truth[0].people)} people, {len(capture.cameras)} cameras, "
           f"{len(capture.frames)} frames at {config.width}x{config.height}: render {t_render:.1f} s, "

@@ -1,4 +1,4 @@
-"""The `refiner` command: transport selection, its messages, and Ctrl-C in the middle of a bag run."""
+"""The `refiner` command: transport selection, its messages, and Ctrl-C or kill in the middle of a bag run."""
 from __future__ import annotations
 
 import os
@@ -6,6 +6,8 @@ import signal
 import subprocess
 import sys
 import time
+
+import pytest
 
 from avatarpose_core.rosmsg import BagReader
 from avatarpose_ros.cli import main
@@ -40,7 +42,8 @@ def test_dds_without_cameras_says_what_to_give(capsys):
     assert "--cameras cam0,cam1" in capsys.readouterr().err
 
 
-def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
+def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, tmp_path, signum):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--bag", str(sample_bag), "--out", str(out),
                              "--window", "2", "--stride", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -51,7 +54,7 @@ def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, 
         seen += proc.stderr.read() or b""
         time.sleep(0.05)
     assert b" 2/16" in seen, seen.decode(errors="replace")
-    proc.send_signal(signal.SIGINT)  # during the second window's SMPL fit
+    proc.send_signal(signum)  # during the second window's SMPL fit
     stdout, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130, stdout
     assert b"refiner interrupted" in stdout

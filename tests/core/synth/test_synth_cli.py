@@ -1,5 +1,10 @@
 """`python -m avatarpose_core.synth` and the speed benchmark, run in-process."""
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -48,3 +53,19 @@ def test_speed_bench_prints_json_last(capsys):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["within_budget"] and result["face_agreement"] > 0.999
     assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0
+
+
+def test_killed_mid_render_leaves_nothing_behind(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "avatarpose_core.synth", "--motion", "hug", "--frames", "48",
+                             "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "folder")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    os.set_blocking(proc.stderr.fileno(), False)
+    seen, deadline = b"", time.monotonic() + 120
+    while b"synth frames" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        seen += proc.stderr.read() or b""
+        time.sleep(0.02)
+    assert b"synth frames" in seen, seen.decode(errors="replace")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and b"interrupted; nothing written" in err
+    assert list(tmp_path.iterdir()) == []          # no target, no hidden partial folder
