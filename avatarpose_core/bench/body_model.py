@@ -13,7 +13,7 @@ import time
 
 import torch
 
-from .model import load_body_model
+from avatarpose_core.body.model import load_body_model
 
 
 def _median_ms(fn, repeats: int, device: torch.device) -> float:
