@@ -87,6 +87,7 @@ class RefinerConfig:
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
+        check_device(self.device)
 
     def topic(self, camera: str, suffix: str) -> str:
         """The absolute topic of a camera stream: ("cam0", "image_raw") -> "/cam0/image_raw"."""
@@ -144,3 +145,21 @@ class RefinerConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def check_device(device: str) -> None:
+    """Refuse a torch device that does not exist here before anything runs or is written."""
+    import torch
+
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, ValueError):
+        raise RefinerError(f"device {device!r} is not a torch device (use cpu, cuda or cuda:N)") from None
+    if parsed.type == "cuda":
+        if not torch.cuda.is_available():
+            raise RefinerError(f"device {device!r}: torch sees no CUDA GPU here (torch {torch.__version__}); "
+                               "use --device cpu")
+        if parsed.index is not None and parsed.index >= torch.cuda.device_count():
+            raise RefinerError(f"device {device!r}: only {torch.cuda.device_count()} CUDA device(s) here")
+    elif parsed.type != "cpu":
+        raise RefinerError(f"device {device!r}: only cpu and cuda are supported")

@@ -83,6 +83,10 @@ def usable_cameras(topics: dict[str, object], config: RefinerConfig, warnings: l
     if not usable:
         raise RefinerError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'}); "
                            f"it has topics {', '.join(sorted(topics))}")
+    if len(usable) < 2 and not config.people_in_topic:
+        warnings.append(f"only one usable camera ({usable[0]}): people cannot be triangulated from a single view, "
+                        "so none will be found")
+        log.warning(warnings[-1])
     if not config.calibration and "/tf_static" not in topics:
         raise RefinerError("the bag has no /tf_static (camera poses); give a calibration folder (--calibration)")
     if config.people_in_topic and config.people_in_topic not in topics:

@@ -30,7 +30,7 @@ def test_plain_layout_and_bad_values(tmp_path):
     for text, match in (("windw: 8\n", "unknown parameter.*windw"), ("window: eight\n", "window must be a number"),
                         ("window: 4\nstride: 8\n", "stride <= window"), ("stage: fancy\n", "stage must be one of"),
                         ("slop: 0\n", "slop must be > 0"), ("publish_tf: 1\n", "publish_tf must be true or false"),
-                        ("[1, 2]\n", "expected a mapping")):
+                        ("device: gpu0\n", "not a torch device"), ("[1, 2]\n", "expected a mapping")):
         plain.write_text(text)
         with pytest.raises(RefinerError, match=match) as err:
             RefinerConfig.from_yaml(plain)
@@ -54,3 +54,9 @@ def test_rviz_and_foxglove_show_the_cameras_the_skeletons_and_the_overlay():
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
     assert sorted(leaves(fox["layout"])) == sorted(panels)
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has a CUDA GPU")
+def test_a_cuda_device_without_a_gpu_is_refused_up_front():
+    with pytest.raises(RefinerError, match="no CUDA GPU"):
+        RefinerConfig(device="cuda")
