@@ -48,10 +48,11 @@ def masked_target(image: np.ndarray, mask: np.ndarray, background: Sequence[floa
 def render_camera(renderer: LayeredRenderer, camera: Camera, avatars: Sequence[PersonAvatar],
                   bodies: Sequence[PosedBody], chunk: int = 16384) -> tuple[np.ndarray, np.ndarray]:
     """Render a whole camera image: colour (H, W, 3) float in [0, 1] and opacity (H, W)."""
-    o, d = camera_pixel_rays(camera)
+    device = bodies[0].vertices.device if len(bodies) else torch.device("cpu")
+    o, d = camera_pixel_rays(camera, device=device)
     rgb, alpha = renderer.render_image(o, d, avatars, bodies, chunk)
-    return (rgb.clamp(0, 1).reshape(camera.height, camera.width, 3).numpy(),
-            alpha.reshape(camera.height, camera.width).numpy())
+    return (rgb.clamp(0, 1).reshape(camera.height, camera.width, 3).cpu().numpy(),
+            alpha.reshape(camera.height, camera.width).cpu().numpy())
 
 
 def score_view(rgb: np.ndarray, alpha: np.ndarray, image: np.ndarray, mask: np.ndarray,

@@ -96,7 +96,9 @@ def stratified_samples(origins: torch.Tensor, directions: torch.Tensor, t_near: 
     local = torch.repeat_interleave(count.cumsum(0) - count, count)
     k = torch.arange(ray_index.numel(), device=origins.device) - local
     if jitter:
-        u = torch.rand(ray_index.numel(), generator=generator, device=origins.device)
+        # drawn on the generator's device (a CPU generator also serves CUDA rays: same numbers on both)
+        u = torch.rand(ray_index.numel(), generator=generator,
+                       device=generator.device if generator is not None else origins.device).to(origins.device)
     else:
         u = torch.full((ray_index.numel(),), 0.5, device=origins.device)
     step_s = torch.repeat_interleave(step, count)

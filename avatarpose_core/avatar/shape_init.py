@@ -63,16 +63,18 @@ def fit_field_to_body(field: torch.nn.Module, vertices: torch.Tensor, faces: tor
     offset = rng.uniform(-shell, 1.2 * shell, size=(count, 1))
     points = v[pick] + offset * normals[pick] + rng.normal(scale=0.01, size=(count, 3))
     labels, nearest = inside_labels(points, v, normals)
-    x = torch.as_tensor(points, dtype=torch.float32)
-    y = torch.as_tensor(labels, dtype=torch.float32)
+    device = next(field.parameters()).device
+    x = torch.as_tensor(points, dtype=torch.float32, device=device)
+    y = torch.as_tensor(labels, dtype=torch.float32, device=device)
     if colours is not None:
-        c = torch.as_tensor(colours[nearest], dtype=torch.float32)
-        w = torch.as_tensor((seen[nearest] if seen is not None else np.ones(count, bool)), dtype=torch.float32)
+        c = torch.as_tensor(colours[nearest], dtype=torch.float32, device=device)
+        w = torch.as_tensor((seen[nearest] if seen is not None else np.ones(count, bool)), dtype=torch.float32,
+                            device=device)
     params = [p for p in field.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr, betas=(0.9, 0.99), eps=1e-15, fused=True)
     accuracy = 0.0
     for k in range(steps):
-        pick = torch.arange(k * batch, (k + 1) * batch)
+        pick = torch.arange(k * batch, (k + 1) * batch, device=device)
         if colours is None:
             sigma, rgb = field.density(x[pick]), None
         else:

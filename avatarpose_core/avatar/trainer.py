@@ -106,6 +106,15 @@ class AvatarFitStats:
     last_losses: dict[str, float]
 
 
+def model_device(body_model) -> torch.device:
+    """The device of the body model's tensors (CPU for a model without any)."""
+    for name in ("v_template", "lbs_weights"):
+        tensor = getattr(body_model, name, None)
+        if isinstance(tensor, torch.Tensor):
+            return tensor.device
+    return torch.device("cpu")
+
+
 def polynomial_decay(step: float, total: float, power: float) -> float:
     """Learning-rate factor (1 - step/total)^power, floored at 0."""
     return max(0.0, 1.0 - step / max(total, 1)) ** power
@@ -120,6 +129,7 @@ class AvatarTrainer:
         self.config = config
         self.avatars: dict[int, PersonAvatar] = dict(avatars or {})
         self.renderer = LayeredRenderer(config.renderer)
+        self.device = model_device(body_model)   # avatars, views and losses live where the body model does
 
     def _ensure_avatars(self, people: Sequence[PeopleFrame], generator: torch.Generator) -> tuple[list[int], list[int]]:
         """Create avatars for new track ids; returns all track ids (sorted) and the new ones."""
@@ -130,7 +140,8 @@ class AvatarTrainer:
                 first = next(p for frame in people for p in frame.people if p.track_id == tid)
                 betas = torch.as_tensor(first.betas[: int(getattr(self.body_model, "num_betas", 10))],
                                         dtype=torch.float32)
-                self.avatars[tid] = PersonAvatar.create(self.body_model, betas, self.config.avatar, generator)
+                self.avatars[tid] = PersonAvatar.create(self.body_model, betas.to(self.device), self.config.avatar,
+                                                        generator).to(self.device)
                 new.append(tid)
         return track_ids, new
 
@@ -176,15 +187,15 @@ class AvatarTrainer:
         setup_start = time.perf_counter()
         track_ids, new = self._ensure_avatars(people, gen)
         avatars = [self.avatars[t] for t in track_ids]
-        bodies = frame_bodies(self.body_model, people, track_ids, cfg.avatar.deformer.hip_angle)
-        views = build_views(frames, cameras)
+        bodies = frame_bodies(self.body_model, people, track_ids, cfg.avatar.deformer.hip_angle, device=self.device)
+        views = build_views(frames, cameras, device=self.device)
         self._init_fields(track_ids, new, people, views, bodies)
         for p, avatar in enumerate(avatars):
             avatar.init_occupancy([frame[p] for frame in bodies], per_frame=True)
         params = [q for a in avatars for q in a.field.parameters()]
         optimizer = torch.optim.Adam(params, lr=cfg.lr, betas=cfg.adam_betas, eps=cfg.adam_eps,
                                      fused=params[0].device.type in ("cpu", "cuda"))
-        background = torch.tensor(cfg.renderer.background)
+        background = torch.tensor(cfg.renderer.background, device=self.device)
         elapsed, step, terms = time.perf_counter() - setup_start, 0, {}  # set-up counts as training time
         bar = tqdm(total=cfg.iterations, disable=not progress, desc="avatars", leave=False)
         for step in range(1, cfg.iterations + 1):
@@ -215,7 +226,7 @@ class AvatarTrainer:
     def _step_loss(self, views, bodies, avatars, background, gen) -> tuple[torch.Tensor, dict[str, float]]:
         cfg, w = self.config, self.config.losses
         num_people = len(avatars)
-        total = torch.zeros(())
+        total = torch.zeros((), device=self.device)
         terms: dict[str, float] = {}
         for _ in range(cfg.views_per_step):
             view = views[int(torch.randint(len(views), (1,), generator=gen))]
@@ -250,11 +261,13 @@ class AvatarTrainer:
             if empty.numel() == 0:
                 continue
             cells = empty[torch.randint(empty.numel(), (count,), generator=gen)]
-            pts = grid.cell_center(cells) + (torch.rand(count, 3, generator=gen) - 0.5) * grid.cell_size
-            root_to_world = torch.linalg.inv(torch.cat([body.root_from_world, torch.tensor([[0.0, 0, 0, 1]])]))[:3]
+            centers = grid.cell_center(cells)
+            pts = centers + (torch.rand(count, 3, generator=gen).to(centers.device) - 0.5) * grid.cell_size
+            last_row = torch.tensor([[0.0, 0, 0, 1]], device=body.root_from_world.device)
+            root_to_world = torch.linalg.inv(torch.cat([body.root_from_world, last_row]))[:3]
             world = pts @ root_to_world[:, :3].T + root_to_world[:, 3]
             sigma, _, _ = avatar.query(world, body, skip_empty=False, with_color=False)
             values.append(sigma)
         if not values:
-            return torch.zeros(())
+            return torch.zeros((), device=self.device)
         return losses.density_outside(torch.cat(values))

@@ -87,7 +87,7 @@ def sample_patches(view: TrainingView, count: int, size: int, generator: torch.G
     pick = view.mask_pixels[torch.randint(view.mask_pixels.numel(), (count,), generator=generator)]
     row = (pick // view.width).clamp(size // 2, view.height - (size - size // 2))
     col = (pick % view.width).clamp(size // 2, view.width - (size - size // 2))
-    off = torch.arange(size) - size // 2
+    off = torch.arange(size, device=pick.device) - size // 2
     rows = row[:, None, None] + off[None, :, None]
     cols = col[:, None, None] + off[None, None, :]
     return (rows * view.width + cols).reshape(-1)
@@ -105,7 +105,7 @@ def sample_box_pixels(view: TrainingView, count: int, generator: torch.Generator
     c0, c1 = max(0, c0 - dc), min(view.width - 1, c1 + dc)
     r = torch.randint(r0, r1 + 1, (count,), generator=generator)
     c = torch.randint(c0, c1 + 1, (count,), generator=generator)
-    return r * view.width + c
+    return (r * view.width + c).to(view.rgb.device)   # drawn by the (CPU) generator
 
 
 def visible_vertex_colours(vertices: Sequence[np.ndarray], view: TrainingView, tolerance: float = 0.02,

@@ -47,6 +47,7 @@ def write_png(path: Path, rgb: np.ndarray) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png.tmp")
     with os.fdopen(fd, "wb") as f:
         f.write(data.tobytes())
+    os.chmod(tmp, 0o644)                 # mkstemp makes it private; a picture is for everyone to look at
     os.replace(tmp, path)
 
 
@@ -61,6 +62,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--checkpoints", default="15,30,60,90,120", help="training seconds to score at")
     parser.add_argument("--out", default="out", help="folder of the PNG")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", default="cpu", help="torch device of the body model and the avatars (cpu, cuda)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.threads > 0:
@@ -73,11 +75,12 @@ def main(argv: list[str] | None = None) -> dict:
     capture = make_scene(SceneConfig(people=2, cameras=5, frames=8, width=256, height=192, mask_errors=False,
                                      motion=motion, seed=args.seed))
     scene_s = time.perf_counter() - t0
-    body_model = load_body_model()
+    body_model = load_body_model(device=args.device)
     config = AvatarTrainerConfig.preset(args.preset, time_limit_s=args.budget, seed=args.seed)
     trainer = AvatarTrainer(body_model, config)
     ids = sorted({p.track_id for p in capture.ground_truth[0].people})
-    bodies0 = frame_bodies(body_model, capture.ground_truth[:1], ids, config.avatar.deformer.hip_angle)[0]
+    bodies0 = frame_bodies(body_model, capture.ground_truth[:1], ids, config.avatar.deformer.hip_angle,
+                           device=args.device)[0]
     held = capture.frames[0][HELD_OUT]
     background = config.renderer.background
     checkpoints = sorted(float(c) for c in args.checkpoints.split(",") if float(c) <= args.budget)
@@ -98,7 +101,8 @@ def main(argv: list[str] | None = None) -> dict:
     avatars = [trainer.avatars[i] for i in ids]
 
     # Final scores on every frame of the held-out camera; render time with and without skipping.
-    all_bodies = frame_bodies(body_model, capture.ground_truth, ids, config.avatar.deformer.hip_angle)
+    all_bodies = frame_bodies(body_model, capture.ground_truth, ids, config.avatar.deformer.hip_angle,
+                              device=args.device)
     scores, times = [], []
     for f, frame in enumerate(capture.frames):
         start = time.perf_counter()
