@@ -87,10 +87,14 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
     cameras, frames, truth = _bag_frames(sample_bag)
     body = load_body_model()
     direct = Initialiser(cameras, InitConfig(), body_model=body).process_window(frames)
-    ours = {f.stamp_ns: f for f in replay.results}
+    with BagReader(replay.output) as out:   # what a downstream consumer reads, not the in-memory results
+        ours = {m.stamp_ns: people_from_msg(m.msg) for m in out.messages(["/avatarpose/people"])}
+    assert sorted(ours) == [f.stamp_ns for f in direct]
     for frame in direct:  # the same joints per person (float64 Points in the message)
         mine = ours[frame.stamp_ns]
         assert [p.track_id for p in mine.people] == [p.track_id for p in frame.people]
         np.testing.assert_allclose(mine.joints_array(), frame.joints_array(), atol=1e-9)
     want = score_against_ground_truth(direct, truth, 1_000_000)
-    assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-5)  # SMPL params travel as float32
+    read_back = score_against_ground_truth(list(ours.values()), truth, 1_000_000)
+    assert read_back.mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
+    assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
