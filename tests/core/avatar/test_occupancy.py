@@ -44,3 +44,19 @@ def test_update_from_the_field_shrinks_the_grid_to_the_avatar(toy_body):
     body = bodies[0]
     torso_world = body.vertices[:50].detach()
     assert avatar.occupancy.is_occupied(apply_affine(body.root_from_world, torso_world)).float().mean() > 0.8
+
+
+def test_update_keeps_a_decayed_max_of_the_densities():
+    grid = OccupancyGrid(torch.zeros(3), OccupancyConfig(resolution=8, half_extent=1.0))
+    grid.support.fill_(True)
+    sigma = torch.zeros(8 ** 3)
+    sigma[0] = 100.0
+    grid.update(sigma)
+    assert grid.cache.reshape(-1)[0] == 100.0                      # max(0.8 * 0, 100)
+    grid.update(torch.zeros(8 ** 3))
+    assert grid.cache.reshape(-1)[0] == pytest.approx(80.0)        # decays by 0.8 without new density
+    sigma[0] = 90.0
+    grid.update(sigma)
+    assert grid.cache.reshape(-1)[0] == pytest.approx(90.0)        # a larger new density wins
+    grid.update(-torch.ones(8 ** 3))
+    assert grid.cache.min() >= 0.0                                  # raw densities are clamped at 0
