@@ -1,4 +1,4 @@
-"""Hash-grid encoding throughput: the fast backend against the naive formulation, same run, same batch.
+"""Hash-grid encoding throughput: the fast backend against the naive formulation, measured in the same run.
 
     python -m avatarpose_core.bench.hashgrid [--threads 2] [--batch 65536] [--repeats 5] [--fresh-build]
 
