@@ -45,7 +45,7 @@ def test_colcon_build_installs_refiner_where_ros2_run_looks(tmp_path):
                AMENT_PREFIX_PATH=str(prefix))
     where = subprocess.run([sys.executable, "-c", "import avatarpose_ros, avatarpose_core; "
                             "print(avatarpose_ros.__file__); print(avatarpose_core.__file__)"],
-                           capture_output=True, text=True, env=env, timeout=120)
+                           capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
     assert all(Path(line).is_relative_to(prefix) for line in where.stdout.split()), where.stdout  # the installed copy
     help_run = subprocess.run([sys.executable, str(refiner), "--help"], capture_output=True, text=True,
                               env=env, timeout=120)
