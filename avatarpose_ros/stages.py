@@ -76,11 +76,6 @@ class InitStage:
         self._initialiser = None
         self._done: dict[int, PeopleFrame] = {}  # frame index -> result, for overlapping windows
 
-    @property
-    def body_model(self):
-        """The body model the stage fitted with, None if it never loaded one."""
-        return self._body_model
-
     def _body(self):
         if self._body_model is None:
             from avatarpose_core.body import load_body_model
