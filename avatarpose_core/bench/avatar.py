@@ -31,12 +31,13 @@ from avatarpose_core.avatar.renderer import LayeredRenderer
 from avatarpose_core.avatar.trainer import AvatarTrainer, AvatarTrainerConfig
 from avatarpose_core.avatar.views import frame_bodies
 from avatarpose_core.body import load_body_model
+from avatarpose_core.shared_data import SHARED_DATA
 from avatarpose_core.synth.scene import SceneConfig, make_scene
 
 TRAIN_CAMERAS = ("cam0", "cam1", "cam2", "cam3")
 #: Real two-person motion capture (CMU subjects 18/19, a handshake), centred on the closest contact.
 MOTION = ("cmu_interaction/18_01.bvh", "cmu_interaction/19_01.bvh")
-DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+DATA = SHARED_DATA
 HELD_OUT = "cam4"
 
 

@@ -23,6 +23,7 @@ import torch
 from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
 from avatarpose_core.metrics import evaluate_frames
+from avatarpose_core.shared_data import SHARED_DATA
 
 log = logging.getLogger(__name__)
 
@@ -70,7 +71,7 @@ def run_scene(config, body_model) -> dict:
     return result
 
 
-CMU_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "cmu_interaction"
+CMU_DIR = SHARED_DATA / "cmu_interaction"
 
 
 CMU_PAIRS = "18_01.bvh+19_01.bvh,20_11.bvh+21_11.bvh,22_01.bvh+23_01.bvh"

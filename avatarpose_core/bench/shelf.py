@@ -33,10 +33,11 @@ from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 from avatarpose_core.metrics import group_by_frame, shelf_pcp
+from avatarpose_core.shared_data import SHARED_DATA
 
 log = logging.getLogger(__name__)
 
-DEFAULT_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "shelf_4da"
+DEFAULT_DATA = SHARED_DATA / "shelf_4da"
 FIRST_FRAME = 300
 PEER_FPS = 301 / 4.9
 PEER_AVERAGE_PCP = 97.92   # the peer's published average under this protocol: checks the scorer

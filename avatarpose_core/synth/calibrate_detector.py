@@ -25,13 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from avatarpose_core.cameras import read_4da_calibration
+from avatarpose_core.shared_data import SHARED_DATA
 from avatarpose_core.synth.detector_stats import LIMB_JOINTS, DetectionTally, candidates_from_people, limb_indices
 from avatarpose_core.synth.errors import SynthError
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_DATA = REPO_ROOT.parent / "shared" / "data"
+DEFAULT_DATA = SHARED_DATA
 STATS_FILE = Path(__file__).resolve().parent / "data" / "shelf_detector_stats.json"
 #: Figures compared, and the tolerance (absolute) within which the synthetic default must stay.
 TOLERANCES = {

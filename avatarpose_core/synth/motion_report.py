@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from ..body import load_body_model
+from ..shared_data import SHARED_DATA
 from .motion import PROCEDURAL_MOTIONS, load_bvh_motion, procedural_motion
 from .retarget import motion_joints
 
 log = logging.getLogger(__name__)
 TAKES = (("18_01", "19_01"), ("20_11", "21_11"), ("22_01", "23_01"))
-DEFAULT_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "cmu_interaction"
+DEFAULT_DATA = SHARED_DATA / "cmu_interaction"
 
 
 def main(argv: list[str] | None = None) -> int:
