@@ -18,7 +18,9 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from .contact import MeshProbe, pair_penetration, probe_penetration, separate_people
+from avatarpose_core.body.interpenetration import MeshProbe, pair_penetration, probe_penetration
+
+from .contact import separate_people
 from .motion_refine import posed_joints
 from .motion_types import Motion, MotionError, PersonMotion
 from .procedural_poses import (Torso, body_ellipsoids, global_orient, measure_torso, reaching_start, standing_pose,

@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from avatarpose_core.body import load_body_model
-from avatarpose_core.synth.contact import penetration_per_frame
+from avatarpose_core.body.interpenetration import penetration_per_frame
 from avatarpose_core.synth.motion import MotionError, PROCEDURAL_MOTIONS, procedural_motion
 from avatarpose_core.synth.retarget import RetargetConfig, motion_joints, motion_vertices, sample_betas
 
