@@ -129,8 +129,8 @@ def test_every_point_test_agrees_with_winding_numbers_and_brute_force(body):
 
 
 def test_fast_path_agrees_with_the_exact_reference_on_touching_bodies(body):
-    """Centroids 14 cm apart (chests ~2.5 cm into each other): the fast probe (shallow points skipped) finds every vertex deeper
-    than one edge that winding numbers call inside, at the brute-force depth."""
+    """Face to face, centroids 14 cm apart (up to 2.5 cm deep): the fast probe (shallow points skipped)
+    finds every vertex deeper than one edge that winding numbers call inside, at the brute-force depth."""
     a, b = _face_to_face(body, 0.14)
     faces = body.faces.numpy()
     points = a[np.all((a > b.min(0)) & (a < b.max(0)), axis=1)][::10]
