@@ -9,17 +9,21 @@ tested: this misses depths below about one edge length (~1 cm), never deeper one
 test to the few points near a contact, which the synthetic generator's placement and separation loops
 (dozens of queries per motion) need. `measure_interpenetration`, a metric, tests every point in the box.
 `winding_numbers` is the slow O(points x faces) exact reference the tests compare with.
-Pure numpy float64 (torch tensors accepted where said); the metric of shared volume is `shared_volume`.
+Pure numpy float64 (torch tensors accepted where said). How much volume bodies share: `shared_volume`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+if TYPE_CHECKING:
+    import torch
 
-def as_array(x, dtype=np.float64) -> np.ndarray:
+
+def as_array(x: np.ndarray | torch.Tensor, dtype: type = np.float64) -> np.ndarray:
     """numpy array of `x`, a numpy array, sequence or torch tensor (detached, moved to the CPU)."""
     if hasattr(x, "detach"):
         x = x.detach().cpu().numpy()
@@ -201,7 +205,9 @@ class Interpenetration:
     b_in_a_max: float
 
 
-def measure_interpenetration(vertices_a, faces_a, vertices_b, faces_b=None) -> Interpenetration:
+def measure_interpenetration(vertices_a: np.ndarray | torch.Tensor, faces_a: np.ndarray | torch.Tensor,
+                             vertices_b: np.ndarray | torch.Tensor,
+                             faces_b: np.ndarray | torch.Tensor | None = None) -> Interpenetration:
     """Interpenetration of two posed closed meshes (V_a, 3) and (V_b, 3); faces_b defaults to faces_a.
 
     Every vertex is tested, shallow ones included, so counts and mean depths are exact; numpy arrays
