@@ -12,7 +12,8 @@ MODULES = sorted(m.name for m in pkgutil.iter_modules(bench.__path__))
 
 
 def test_the_documented_benchmarks_exist():
-    assert {"shelf", "init_synth", "hashgrid", "avatar", "synth_speed", "rosmsg_io", "body_model"} <= set(MODULES)
+    assert {"shelf", "init_synth", "hashgrid", "avatar", "synth_speed", "rosmsg_io", "body_model",
+            "interpenetration"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", MODULES)
