@@ -19,11 +19,13 @@ from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
 from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
+from avatarpose_core.synth.clothing import clothing_offsets, dress, sample_style
 from avatarpose_core.synth.detector import DetectorNoise, detect
 from avatarpose_core.synth.errors import SynthError
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
 from avatarpose_core.synth.raster import vertex_normals
 from avatarpose_core.synth.render import PersonMesh, render_background, render_view
+from avatarpose_core.synth.surface import Subdivision, midpoint_subdivision
 from avatarpose_core.synth.texture import (Lighting, PersonAppearance, Room, face_regions, make_room,
                                            sample_appearances)
 
@@ -32,6 +34,11 @@ log = logging.getLogger(__name__)
 #: Stamps start here (2023-11-14T22:13:20Z): a plausible ROS time, fixed for reproducible bags.
 BASE_STAMP_NS = 1_700_000_000 * 10**9
 SKELETONS = ("body25", "coco17")
+#: Offsets beyond this (metres) fold the clothed surface over itself in the body's creases.
+MAX_CLOTHING = 0.2
+#: Mixed with a person's appearance seed to seed their clothing style (its own stream: dressing people
+#: leaves the cameras, looks and noise of a scene as they are).
+CLOTHING_STREAM = 0xC107
 
 
 @dataclass(frozen=True)
@@ -50,6 +57,11 @@ class SceneConfig:
         skeleton: keypoint joint set of the simulated detector ("body25" or "coco17").
         mask_errors: degrade the union masks (MaskErrors defaults); False gives exact masks.
         image_noise: std of the sensor noise, in 8-bit levels.
+        clothing: metres, amplitude of loose clothing (synth.clothing): the people seen are the posed body
+            pushed outwards along its normals by a smooth person-specific field (largest on the torso and
+            hips); 0 renders the bare body mesh. Ground truth and detector keypoints stay the body's.
+        subdivide: render each person's mesh once midpoint-subdivided (4x the triangles; with clothing the
+            finer surface is displaced too, so it is tessellated unlike the fitted body model).
         seed: seeds cameras, appearance, detector and mask noise (and procedural motions).
     """
 
@@ -66,6 +78,8 @@ class SceneConfig:
     skeleton: str = "body25"
     mask_errors: bool = False
     image_noise: float = 2.0
+    clothing: float = 0.0
+    subdivide: bool = False
     seed: int = 0
 
     def validate(self) -> None:
@@ -77,6 +91,8 @@ class SceneConfig:
             raise SynthError(f"SceneConfig size {self.width}x{self.height} is too small (min 16x16)")
         if not self.fps > 0:
             raise SynthError(f"SceneConfig.fps must be positive, got {self.fps!r}")
+        if not 0.0 <= self.clothing <= MAX_CLOTHING:  # also refuses NaN
+            raise SynthError(f"SceneConfig.clothing must be in [0, {MAX_CLOTHING}] metres, got {self.clothing!r}")
         if self.skeleton not in SKELETONS:
             raise SynthError(f"SceneConfig.skeleton must be one of {SKELETONS}, got {self.skeleton!r}")
         if not self.motion:
@@ -187,7 +203,8 @@ class PosedPerson:
     """One person over all frames, posed by the body model (numpy float64).
 
     Attributes: vertices (T, V, 3), joints (T, 24, 3), keypoints (T, J, 3) world; canonical (V, 3) rest
-    vertices; region (F,) clothing regions; appearance.
+    vertices; region (F,) clothing regions; appearance; offsets (V,) outward clothing offsets (metres),
+    None for the bare body.
     """
 
     vertices: np.ndarray
@@ -196,11 +213,13 @@ class PosedPerson:
     canonical: np.ndarray
     region: np.ndarray
     appearance: PersonAppearance
+    offsets: np.ndarray | None = None
 
 
-def pose_people(motion, frames: int, body_model, skeleton: str, appearances: list[PersonAppearance]
-                ) -> list[PosedPerson]:
-    """Run the body model over the first `frames` frames of every person (one batch per person)."""
+def pose_people(motion, frames: int, body_model, skeleton: str, appearances: list[PersonAppearance],
+                clothing: float = 0.0) -> list[PosedPerson]:
+    """Run the body model over the first `frames` frames of every person (one batch per person), and
+    dress each in their own loose clothes of amplitude `clothing` (metres; 0: none)."""
     dtype, device = body_model.lbs_weights.dtype, body_model.lbs_weights.device  # CPU or CUDA
     faces = body_model.faces.cpu().numpy()
     lbs_weights = body_model.lbs_weights.detach().cpu().numpy()
@@ -215,11 +234,33 @@ def pose_people(motion, frames: int, body_model, skeleton: str, appearances: lis
             zero = torch.zeros(1, 3, dtype=dtype, device=device)
             rest = body_model(args[0][:1], zero, torch.zeros(1, 69, dtype=dtype, device=device), zero)
             rest_v, rest_j = rest.vertices[0].cpu().numpy(), rest.joints[0].cpu().numpy()
+            offsets = None
+            if clothing > 0:
+                style = sample_style(np.random.default_rng([look.seed, CLOTHING_STREAM]), look.short_sleeves)
+                offsets = clothing_offsets(clothing, style, lbs_weights, faces, rest_v.astype(np.float64),
+                                           rest_j.astype(np.float64))
             out_people.append(PosedPerson(
                 out.vertices.cpu().numpy().astype(np.float64), out.joints.cpu().numpy().astype(np.float64),
                 kp.cpu().numpy().astype(np.float64), rest_v.astype(np.float64),
-                face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves), look))
+                face_regions(lbs_weights, faces, rest_v, rest_j, look.short_sleeves), look, offsets))
     return out_people
+
+
+def person_mesh(person: PosedPerson, t: int, faces: np.ndarray, subdivision: Subdivision | None = None
+                ) -> PersonMesh:
+    """What the cameras see of one person in frame t: the posed body, refined by `subdivision` (of
+    `faces`) when given, then pushed out along its posed normals by the person's clothing offsets."""
+    vertices, canonical, region, offsets = person.vertices[t], person.canonical, person.region, person.offsets
+    normals = vertex_normals(vertices, faces)
+    if subdivision is not None:
+        vertices, canonical, normals = (subdivision.vertex_values(a) for a in (vertices, canonical, normals))
+        normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        offsets = None if offsets is None else subdivision.vertex_values(offsets)
+        faces, region = subdivision.faces, region[subdivision.parent]
+    if offsets is not None:
+        vertices = dress(vertices, faces, offsets, normals)
+        normals = vertex_normals(vertices, faces)
+    return PersonMesh(vertices, faces, canonical, region, person.appearance, normals)
 
 
 def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: dict[str, Camera] | None = None,
@@ -248,7 +289,9 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     T = config.frames
     rng = np.random.default_rng(config.seed)
     faces = body_model.faces.cpu().numpy().astype(np.int64)
-    people = pose_people(motion, T, body_model, config.skeleton, sample_appearances(len(motion.people), rng))
+    people = pose_people(motion, T, body_model, config.skeleton, sample_appearances(len(motion.people), rng),
+                         config.clothing)
+    subdivision = midpoint_subdivision(faces, body_model.lbs_weights.shape[0]) if config.subdivide else None
 
     # Cameras and room around the people.
     centre = np.concatenate([p.joints[:, 0] for p in people]).mean(axis=0)
@@ -264,8 +307,7 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     model_id = getattr(body_model, "model_id", "")
     for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
         stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
-        meshes = [PersonMesh(p.vertices[t], faces, p.canonical, p.region, p.appearance,
-                             vertex_normals(p.vertices[t], faces)) for p in people]
+        meshes = [person_mesh(p, t, faces, subdivision) for p in people]
         keypoints = np.stack([p.keypoints[t] for p in people])
         views, instance, depth, owners = {}, {}, {}, {}
         for c, (name, cam) in enumerate(cameras.items()):
