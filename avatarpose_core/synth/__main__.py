@@ -52,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mask-errors", action="store_true", help="degrade masks (boundary jitter, holes, blobs)")
     p.add_argument("--distortion", action="store_true", help="give the cameras lens distortion")
     p.add_argument("--image-noise", type=float, default=d.image_noise, help="sensor noise std, 8-bit levels")
+    p.add_argument("--clothing", type=float, default=d.clothing, metavar="METRES",
+                   help="amplitude of loose clothing over the body (e.g. 0.03); 0 renders the bare body model")
+    p.add_argument("--subdivide", action="store_true", help="render the people's meshes midpoint-subdivided")
     p.add_argument("--seed", type=int, default=d.seed, help="seed of everything random")
     p.add_argument("--out", type=Path, help="write a folder (images, masks, calibration, keypoints, ground truth)")
     p.add_argument("--bag", type=Path, help="write a rosbag2 MCAP bag")
@@ -85,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         people=args.people, cameras=args.cameras, frames=args.frames, fps=args.fps, width=args.size[0],
         height=args.size[1], motion=tuple(args.motion), start=args.start, distortion=args.distortion,
         detector_noise=args.detector_noise, skeleton=args.skeleton, mask_errors=args.mask_errors,
-        image_noise=args.image_noise, seed=args.seed)
+        image_noise=args.image_noise, clothing=args.clothing, subdivide=args.subdivide, seed=args.seed)
     t0 = time.perf_counter()
     try:
         capture = make_scene(config, progress=True)

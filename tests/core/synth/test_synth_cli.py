@@ -16,17 +16,21 @@ def test_help_documents_every_option_and_its_default(capsys):
         main(["--help"])
     text = capsys.readouterr().out
     for option in ("--motion", "--people", "--cameras", "--frames", "--fps", "--start", "--size",
-                   "--detector-noise", "--mask-errors", "--distortion", "--seed", "--out", "--bag"):
+                   "--detector-noise", "--mask-errors", "--distortion", "--clothing", "--subdivide", "--seed",
+                   "--out", "--bag"):
         assert option in text
     assert "default: 30.0" in text and "default: real" in text
     args = build_parser().parse_args(["--size", "320x240"])
     assert args.size == (320, 240) and args.fps == 30.0 and args.detector_noise == "real"
+    assert args.clothing == 0.0 and not args.subdivide
+    assert build_parser().parse_args(["--clothing", "0.03"]).clothing == 0.03
 
 
 def test_cli_writes_folder_and_bag(tmp_path, capsys):
     rc = main(["--motion", "arm_over_shoulder", "--cameras", "2", "--frames", "2", "--size", "64x48", "--seed", "1",
-               "--out", str(tmp_path / "folder"), "--bag", str(tmp_path / "bag")])
+               "--clothing", "0.03", "--out", str(tmp_path / "folder"), "--bag", str(tmp_path / "bag")])
     assert rc == 0
+    assert json.loads((tmp_path / "folder" / "scene.json").read_text())["config"]["clothing"] == 0.03
     assert (tmp_path / "folder" / "images" / "cam1" / "000001.png").is_file()
     assert (tmp_path / "bag" / "metadata.yaml").is_file()
     out = capsys.readouterr().out
