@@ -90,7 +90,7 @@ def clothing_offsets(amplitude: float, style: ClothingStyle, lbs_weights: np.nda
     """The outward offset of every vertex.
 
     Args:
-        amplitude: metres; the typical offset over the torso (a skirt's hem flares to about twice it).
+        amplitude: metres; the typical offset over the torso (a skirt flares to up to about twice it).
         style: the person's clothes.
         lbs_weights: (V, 24) skinning weights. faces: (F, 3).
         rest_vertices: (V, 3), rest_joints: (24, 3) the person's rest pose (SMPL space: Y up).
