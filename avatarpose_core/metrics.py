@@ -334,3 +334,32 @@ def evaluate_frames(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], bone
                         for k, v in sorted(person_pcp.items())},
         pck=pck, recall=matched / max(total_gt, 1), ap=ap, matched=matched, total_gt=total_gt,
         joint_names=tuple(joint_names))
+
+
+# --------------------------------------------------------------------------------------------------
+# Interpenetration of fitted people
+# --------------------------------------------------------------------------------------------------
+
+def people_shared_volume(body_model, frames: Sequence, voxel: float = 0.01) -> float:
+    """Mean over frames of the volume (cm^3) shared by the posed meshes of different people (summed over
+    pairs; `body.shared_volume`). Frames are PeopleFrames with SMPL parameters; frames with fewer than two
+    people count as zero."""
+    import torch
+
+    from avatarpose_core.body.shared_volume import shared_volume
+
+    volumes = []
+    faces = body_model.faces.cpu().numpy() if hasattr(body_model.faces, "cpu") else np.asarray(body_model.faces)
+    dev = next((getattr(body_model, n).device for n in ("v_template",) if hasattr(body_model, n)), "cpu")
+    for frame in frames:
+        people = frame.people
+        if len(people) < 2:
+            volumes.append(0.0)
+            continue
+        def stack(attr, size=None):
+            return torch.as_tensor(np.stack([getattr(p, attr)[:size] for p in people]), dtype=torch.float32, device=dev)
+        with torch.no_grad():
+            out = body_model(betas=stack("betas", body_model.num_betas), global_orient=stack("global_orient"),
+                             body_pose=stack("body_pose"), transl=stack("transl"))
+        volumes.append(shared_volume(out.vertices.cpu().double().numpy(), faces, voxel))
+    return float(np.mean(volumes)) if volumes else 0.0

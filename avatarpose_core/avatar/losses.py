@@ -86,3 +86,43 @@ def collision_loss(samples: RenderSamples, avatars: Sequence, bodies: Sequence[P
             total = total + product[hit].sum()
             count += int(hit.sum())
     return total / max(count, 1)
+
+
+def contact_points(vertices_p: torch.Tensor, vertices_q: torch.Tensor, count: int, spread: float,
+                   generator: torch.Generator | None = None) -> torch.Tensor:
+    """Points (<= count, 3) near person p's surface (random vertices + Gaussian `spread` metres) that lie
+    inside person q's bounding box: where the two can occupy the same space. Empty if the boxes are apart."""
+    vp, vq = vertices_p.detach(), vertices_q.detach()
+    lo, hi = vq.amin(0) - spread, vq.amax(0) + spread
+    near = vp[((vp >= lo) & (vp <= hi)).all(-1)]
+    if near.shape[0] == 0:
+        return vp.new_zeros((0, 3))
+    pick = torch.randint(near.shape[0], (count,), generator=generator).to(vp.device)
+    noise = torch.randn(count, 3, generator=generator).to(vp.device) * spread
+    return near[pick] + noise
+
+
+def volume_collision_loss(avatars: Sequence, bodies: Sequence[PosedBody], count: int = 2048,
+                          spread: float = 0.02, delta: float = 0.01,
+                          generator: torch.Generator | None = None) -> torch.Tensor:
+    """Symmetric collision at points sampled where two people meet (not only along camera rays, whose
+    samples stop at the first opaque surface and so never see two bodies inside each other): for every
+    ordered pair (p, q), points near p's surface inside q's box; the loss is the mean of a_p a_q over the
+    points where both avatars have density. Differentiable w.r.t. both fields and both poses."""
+    total, count_hit = bodies[0].vertices.new_zeros(()), 0
+    for p in range(len(avatars)):
+        for q in range(len(avatars)):
+            if p == q:
+                continue
+            points = contact_points(bodies[p].vertices, bodies[q].vertices, count, spread, generator)
+            if points.shape[0] == 0:
+                continue
+            sigma_p, _, keep_p = avatars[p].query(points, bodies[p], with_color=False)
+            sigma_q, _, keep_q = avatars[q].query(points, bodies[q], with_color=False)
+            a_p = points.new_zeros(points.shape[0]).index_put((keep_p,), point_opacity(sigma_p, delta))
+            a_q = points.new_zeros(points.shape[0]).index_put((keep_q,), point_opacity(sigma_q, delta))
+            product = a_p * a_q
+            hit = product > 0
+            total = total + product[hit].sum()
+            count_hit += int(hit.sum())
+    return total / max(count_hit, 1)
