@@ -60,8 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     cfg = p.add_argument_group("parameters (override --config; see config/refiner.yaml)")
     cfg.add_argument("--config", type=Path, help="YAML parameters file (plain or ros__parameters layout)")
     cfg.add_argument("--stage", choices=("init", "full"), default=None,
-                     help="init: initialisation only (default); full: avatar-guided refinement (not available yet)")
-    cfg.add_argument("--preset", default=None, help="core preset of the stages (default: default)")
+                     help="init: initialisation only (default); full: init, then avatar-guided refinement")
+    cfg.add_argument("--preset", default=None, help="init preset: default, or joints (no SMPL fit)")
+    cfg.add_argument("--refine-preset", default=None,
+                     help="refinement preset (stage full): cpu_fast (default), gpu_quality, preview")
+    cfg.add_argument("--seed", type=int, default=None, help="seed of the refinement (deterministic runs)")
     cfg.add_argument("--cameras", type=_cameras, default=None, help="camera namespaces, comma-separated (cam0,cam1)")
     cfg.add_argument("--window", type=int, default=None, help="frames per processing window")
     cfg.add_argument("--stride", type=int, default=None, help="frames the window slides by")
@@ -79,7 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def load_config(args: argparse.Namespace) -> RefinerConfig:
     base = RefinerConfig.from_yaml(args.config) if args.config else RefinerConfig()
-    return base.replace(stage=args.stage, preset=args.preset, cameras=args.cameras, window=args.window,
+    return base.replace(stage=args.stage, preset=args.preset, refine_preset=args.refine_preset, seed=args.seed,
+                        progress=None if args.no_progress else (True if args.stage == "full" else None),
+                        cameras=args.cameras, window=args.window,
                         stride=args.stride, offline=args.offline, slop=args.slop, calibration=args.calibration,
                         people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device,
                         sensor_qos=args.sensor_qos)
@@ -97,6 +102,9 @@ def print_summary(run) -> None:
         else:
             print(f"  {stage}: MPJPE {score.mpjpe_m * 1000:.1f} mm ({score.compared_on} joints) over {score.frames} frames; ground-truth people "
                   f"found {score.found}/{score.gt_people} (all found in {score.frames_all_found}/{score.frames} frames)")
+        volume = getattr(run, "penetration", {}).get(stage)
+        if volume is not None:
+            print(f"  {stage}: interpenetration {volume:.1f} cm^3 per frame (volume shared by different people's meshes)")
     for warning in run.warnings:
         print(f"  warning: {warning}")
     if run.error:

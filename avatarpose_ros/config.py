@@ -34,8 +34,12 @@ class RefinerConfig:
         slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
         camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on.
-        stage: "init" (initialisation) or "full" (avatar-guided refinement, not available yet).
-        preset: name of the core preset for the stages ("default", "fast").
+        stage: "init" (initialisation) or "full" (initialisation, then avatar-guided refinement).
+        preset: name of the init stage's preset ("default", "joints").
+        refine_preset: the refinement's preset ("cpu_fast": 2 CPU cores; "gpu_quality": one GPU).
+        avatar_timeout: seconds (of stamps) after which a person not seen loses their kept avatar.
+        seed: seed of the refinement (runs are deterministic for a fixed seed).
+        progress: progress bars of the long work (avatar learning, pose refinement).
         body_model: path of a SMPL model file; empty: the bundled open model.
         device: torch device of the stages ("cpu", "cuda").
         publish_tf: a REP-155 TF frame body_<id> per person on /tf.
@@ -65,6 +69,10 @@ class RefinerConfig:
     camera_timeout: float = 0.5
     stage: str = "init"
     preset: str = "default"
+    refine_preset: str = "cpu_fast"
+    avatar_timeout: float = 5.0
+    seed: int = 0
+    progress: bool = False
     body_model: str = ""
     device: str = "cpu"
     publish_tf: bool = True
@@ -85,6 +93,8 @@ class RefinerConfig:
             raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
         if self.sensor_qos not in ("sensor_data", "reliable"):
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
+        if self.avatar_timeout <= 0:
+            raise RefinerError(f"avatar_timeout must be > 0 seconds, got {self.avatar_timeout}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
         check_device(self.device)

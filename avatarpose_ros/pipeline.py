@@ -101,6 +101,8 @@ class RefinerPipeline:
         self.stats = PipelineStats()
         self.people_state: dict[int, PersonState] = {}
         self.results: list[PeopleFrame] | None = [] if keep_results else None
+        #: with keep_results, every stage's people of the published frames (init vs refined, summaries)
+        self.stage_results: dict[str, list[PeopleFrame]] = {s.name: [] for s in self.stages} if keep_results else {}
         self._topic_camera = {t: c for c, st in self.streams.items() for t in st.synced}
         self._info_camera = {st.camera_info: c for c, st in self.streams.items()}
         self._active = list(config.cameras)
@@ -240,6 +242,9 @@ class RefinerPipeline:
             stage_s[stage.name] = time.perf_counter() - ts
             if len(people) != len(frames):
                 raise RefinerError(f"stage {stage.name} returned {len(people)} frames for a window of {len(frames)}")
+            if stage.name in self.stage_results:
+                self.stage_results[stage.name].extend(
+                    PeopleFrame(p.index, f.stamp_ns, p.people) for f, p in list(zip(frames, people))[window.publish_from:])
         t2 = time.perf_counter()
         for frame, result in list(zip(frames, people))[window.publish_from:]:
             self.outputs.publish_frame(frame, result)

@@ -1,8 +1,8 @@
 """The processing stages of the refiner, as a list: each takes a window and the people so far.
 
 `init` runs the core Initialiser (association, triangulation, tracking, SMPL fit) on the window's
-keypoints, or passes an upstream tracker's people through. `full` is the avatar-guided refinement of
-avatarpose_core.refine; until that exists, asking for it is a clear error, never a silent fallback.
+keypoints, or passes an upstream tracker's people through. `full` then refines them with the
+avatar-guided refinement of avatarpose_core.refine, keeping each person's avatar across windows.
 """
 from __future__ import annotations
 
@@ -105,19 +105,53 @@ class InitStage:
 
 
 class FullStage:
-    """Avatar-guided refinement (AvatarPose): not available until avatarpose_core.refine provides it."""
+    """Avatar-guided refinement (avatarpose_core.refine.Refiner) of the init stage's people.
+
+    Each tracked person's avatar is kept across windows and warm-started, not relearned; a person not
+    seen for `avatar_timeout` seconds of stamps loses theirs (so memory stays bounded live).
+    """
 
     name = "full"
 
     def __init__(self, config: RefinerConfig):
-        module = importlib.import_module("avatarpose_core.refine")
-        if not hasattr(module, "Refiner"):
-            raise RefinerError("stage 'full' (avatar-guided refinement) is not available: avatarpose_core.refine "
-                               "has no Refiner yet. Run with --stage init (initialisation only)")
-        self._refiner = module.Refiner  # the contract is set when refine/ lands
+        if not (config.use_images and config.use_masks):
+            raise RefinerError("stage 'full' renders avatars against the images and union masks: set use_images "
+                               "and use_masks (or run --stage init)")
+        from avatarpose_core.refine import RefineConfig, RefineError, Refiner
+        try:
+            refine_config = RefineConfig.preset(config.refine_preset, seed=config.seed)
+        except RefineError as exc:
+            raise RefinerError(f"stage 'full': {exc}") from exc
+        from avatarpose_core.body import load_body_model
+        self.config = config
+        self._refiner = Refiner(load_body_model(config.body_model or None, device=config.device), refine_config)
+        self.avatars: dict = {}
+        self._last_seen: dict[int, int] = {}
+        self.last_stats = None
+        self.init_people: list[PeopleFrame] = []   # the init stage's people of the last window (summaries)
 
     def run(self, frames: list[MultiViewFrame], people: list[PeopleFrame] | None) -> list[PeopleFrame]:
-        raise RefinerError("stage 'full' is not wired: avatarpose_core.refine's Refiner contract is not settled")
+        if people is None:
+            raise RefinerError("stage 'full' needs the init stage's people")
+        self.init_people = list(people)
+        result = self._refiner.refine(frames, people, avatars=self.avatars, progress=self.config.progress)
+        self.avatars, self.last_stats = result.avatars, result.stats
+        for frame in result.people:
+            for person in frame.people:
+                self._last_seen[person.track_id] = frame.stamp_ns
+        for tid in drop_stale_avatars(self.avatars, self._last_seen, frames[-1].stamp_ns, self.config.avatar_timeout):
+            log.info("person %d not seen for %.1f s: avatar dropped", tid, self.config.avatar_timeout)
+        return result.people
+
+
+def drop_stale_avatars(avatars: dict, last_seen: dict[int, int], now_ns: int, timeout_s: float) -> list[int]:
+    """Forget the people last seen more than `timeout_s` before `now_ns` (their avatars and stamps);
+    returns their track ids."""
+    stale = [t for t, last in last_seen.items() if now_ns - last > int(timeout_s * 1e9)]
+    for tid in stale:
+        last_seen.pop(tid)
+        avatars.pop(tid, None)
+    return stale
 
 
 STAGE_CHAIN = {"init": ("init",), "full": ("init", "full")}

@@ -37,10 +37,19 @@ avatarpose_refiner:
     # A camera silent for this many seconds (of message stamps) is dropped; the others go on.
     camera_timeout: 0.5
     # init: initialisation (association, triangulation, tracking, SMPL fit).
-    # full: avatar-guided refinement (not available yet: the node refuses to start, saying so).
+    # full: init, then avatar-guided refinement (personal avatars rendered against images and masks).
     stage: init
-    # Core preset of the stages: default, or joints (no SMPL fit: tracked 3D joints only, low latency).
+    # Preset of the init stage: default, or joints (no SMPL fit: tracked 3D joints only, low latency).
     preset: default
+    # Preset of the refinement (stage full): cpu_fast (2 CPU cores, ~1.5 min per 16-frame window of two
+    # people) or gpu_quality (the release's schedule sizes, for one GPU with device: cuda).
+    refine_preset: cpu_fast
+    # A person not seen for this many seconds (of stamps) loses their avatar (it is relearned if they return).
+    avatar_timeout: 5.0
+    # Seed of the refinement: the same input and seed give the same output.
+    seed: 0
+    # Progress bars of avatar learning and pose refinement (bag runs).
+    progress: false
     # SMPL model file (.npz or chumpy .pkl); "" = the bundled open model.
     body_model: ""
     # torch device of the stages: cpu or cuda.

@@ -21,7 +21,7 @@ from avatarpose_core.rosmsg.qos import qos_name_of
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
-from ..evaluation import GroundTruthScore, score_against_ground_truth
+from ..evaluation import GroundTruthScore, mean_shared_volume, score_against_ground_truth
 from ..overlay import draw_people, side_by_side
 from ..pipeline import RefinerPipeline
 
@@ -50,6 +50,7 @@ class BagRun:
     warnings: list[str] = field(default_factory=list)
     scores: dict[str, GroundTruthScore | None] = field(default_factory=dict)
     results: list[PeopleFrame] = field(default_factory=list)
+    penetration: dict = field(default_factory=dict)   # stage -> mean cm^3 shared by different people (or None)
     pipeline: RefinerPipeline | None = None
 
 
@@ -162,7 +163,9 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                 bar.update(pipeline.stats.frames - bar.n)
         run.results = pipeline.results or []
         _fill_counts(run, pipeline)
-        run.scores[config.stage] = score_against_ground_truth(run.results, truth, int(config.slop * 1e9))
+        for stage, frames in (pipeline.stage_results or {config.stage: run.results}).items():
+            run.scores[stage] = score_against_ground_truth(frames, truth, int(config.slop * 1e9))
+            run.penetration[stage] = mean_shared_volume(frames, config)
         run.picture = write_picture(picture, pipeline)
         for key, count in pipeline.assembler.problems.items():
             run.warnings.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")

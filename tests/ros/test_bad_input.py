@@ -132,9 +132,11 @@ def test_an_existing_output_is_never_overwritten(sample_bag, tmp_path):
         run_bag(sample_bag, tmp_path / "out", FAST, progress=False)
 
 
-def test_the_full_stage_says_clearly_that_it_does_not_exist_yet(sample_bag, tmp_path):
-    with pytest.raises(RefinerError, match="stage 'full'.*not available.*--stage init"):
-        run_bag(sample_bag, tmp_path / "out", FAST.replace(stage="full"), progress=False)
+def test_the_full_stage_without_images_or_masks_says_what_it_needs(sample_bag, tmp_path):
+    with pytest.raises(RefinerError, match="stage 'full'.*images and union masks"):
+        run_bag(sample_bag, tmp_path / "out", FAST.replace(stage="full", use_masks=False), progress=False)
+    with pytest.raises(RefinerError, match="unknown refine preset"):
+        run_bag(sample_bag, tmp_path / "out", FAST.replace(stage="full", refine_preset="best"), progress=False)
     assert not (tmp_path / "out").exists()
 
 

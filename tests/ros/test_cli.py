@@ -30,11 +30,12 @@ def test_help_documents_the_transports_and_tools(capsys):
         assert word in out, word
 
 
-def test_out_without_bag_and_full_stage_are_clear_errors(capsys, sample_bag, tmp_path):
+def test_out_without_bag_and_a_bad_refine_preset_are_clear_errors(capsys, sample_bag, tmp_path):
     assert main(["--out", str(tmp_path / "o")]) == 1
     assert "--out is for bag runs" in capsys.readouterr().err
-    assert main(["--bag", str(sample_bag), "--out", str(tmp_path / "o"), "--stage", "full"]) == 1
-    assert "stage 'full'" in capsys.readouterr().err and not (tmp_path / "o").exists()
+    assert main(["--bag", str(sample_bag), "--out", str(tmp_path / "o"), "--stage", "full",
+                 "--refine-preset", "best"]) == 1
+    assert "unknown refine preset" in capsys.readouterr().err and not (tmp_path / "o").exists()
 
 
 def test_dds_without_cameras_says_what_to_give(capsys):
