@@ -46,48 +46,52 @@ class DetectionFrame:
 
 
 class _Tokens:
-    """Whitespace tokens of a text file with the line each came from."""
+    """Whitespace tokens of a text file, converted to numbers in one pass; the line of a token is worked out
+    only when an error needs it."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
         try:
-            text = path.read_text()
+            self.text = path.read_text()
         except (OSError, UnicodeDecodeError) as exc:
             raise InitError(f"{path}: cannot read detections ({exc})") from None
-        values, lines = [], []
-        for number, line in enumerate(text.splitlines(), start=1):
-            parts = line.split()
-            values.extend(parts)
-            lines.extend([number] * len(parts))
-        self.values, self.lines, self.pos = values, lines, 0
+        self.words = self.text.split()
+        try:
+            self.numbers = np.array(self.words, dtype=np.float64)
+        except ValueError:  # some token is not a number: NaN there, reported when a read reaches it
+            self.numbers = np.array([float(v) if _is_number(v) else np.nan for v in self.words], dtype=np.float64)
+        self.all_finite = bool(np.isfinite(self.numbers).all())  # then no read needs checking
+        self.pos = 0
 
-    def where(self) -> str:
-        if self.pos < len(self.lines):
-            return f"{self.path}:{self.lines[self.pos]}"
-        return f"{self.path}: end of file"
+    def __len__(self) -> int:
+        return len(self.words)
+
+    def where(self, pos: int | None = None) -> str:
+        pos = self.pos if pos is None else pos
+        if pos >= len(self.words):
+            return f"{self.path}: end of file"
+        per_line = np.cumsum([len(line.split()) for line in self.text.splitlines()])
+        return f"{self.path}:{int(np.searchsorted(per_line, pos, side='right')) + 1}"
 
     def take(self, n: int, what: str) -> np.ndarray:
-        if self.pos + n > len(self.values):
+        if self.pos + n > len(self.words):
             raise InitError(f"{self.where()}: file ends while reading {what} "
-                            f"(needed {n} values, {len(self.values) - self.pos} left)")
-        chunk = self.values[self.pos:self.pos + n]
-        try:
-            out = np.array(chunk, dtype=np.float64)
-        except ValueError:
-            bad = next(k for k, v in enumerate(chunk) if not _is_number(v))
-            self.pos += bad
-            raise InitError(f"{self.where()}: {what}: {chunk[bad]!r} is not a number") from None
-        if not np.all(np.isfinite(out)):
+                            f"(needed {n} values, {len(self.words) - self.pos} left)")
+        out = self.numbers[self.pos:self.pos + n]
+        if not self.all_finite and not np.isfinite(out).all():
             self.pos += int(np.argmin(np.isfinite(out)))
+            word = self.words[self.pos]
+            if not _is_number(word):
+                raise InitError(f"{self.where()}: {what}: {word!r} is not a number")
             raise InitError(f"{self.where()}: {what}: non-finite value")
         self.pos += n
         return out
 
     def take_count(self, what: str) -> int:
-        here = self.where()
+        here = self.pos
         value = self.take(1, what)[0]
         if value < 0 or value != int(value):
-            raise InitError(f"{here}: {what} must be a non-negative integer, got {value:g}")
+            raise InitError(f"{self.where(here)}: {what} must be a non-negative integer, got {value:g}")
         return int(value)
 
 
@@ -130,8 +134,8 @@ def read_detections(path: str | Path, width: int, height: int) -> list[Detection
                 raise InitError(f"{tokens.where()}: frame {f} limb {k}: negative affinity")
             pafs.append(raw ** PAF_EXPONENT)
         frames.append(DetectionFrame(candidates, pafs))
-    if tokens.pos != len(tokens.values):
-        raise InitError(f"{tokens.where()}: {len(tokens.values) - tokens.pos} values after the "
+    if tokens.pos != len(tokens):
+        raise InitError(f"{tokens.where()}: {len(tokens) - tokens.pos} values after the "
                         f"{num_frames} frames announced in the header")
     return frames
 
