@@ -3,11 +3,23 @@
 Runs on the 4D Association release of Shelf (frames 300..600, 5 views, `../shared/data/shelf_4da`):
 per-view PAF assembly, cross-view association, robust triangulation, tracking and temporal clean-up, then
 the Shelf PCP3D protocol (`avatarpose_core.metrics.shelf_pcp`). The peer's 4D Association output is scored
-with the same code in the same run. Speed is frames per second of assembly + association + triangulation +
-tracking + clean-up (file parsing excluded), wall clock and CPU time (this process), with the peer's
-61 frames/s (301 frames in 4.9 s, measured once by whoever ran it, not re-run here) as the reference.
+with the same code in the same run.
+
+Speed, two figures side by side:
+  - per frame: frames per second of assembly + association + triangulation + tracking + clean-up (file
+    parsing excluded), wall clock and CPU time; `--repeats N` runs the pipeline N times in this process
+    and gives min / median / max;
+  - whole process: `--processes N` times N fresh processes of this benchmark (interpreter start-up,
+    imports, parsing, the pipeline and the scoring of both outputs, as a user runs it) and gives min /
+    median / max of their wall and CPU seconds.
+The peer's C++ (`evaluate_shelf` of 4D Association) cannot be rebuilt here: its source is not in
+../shared/data. Its figures are constants, printed with the label "measured once on this machine type,
+not in this run": 5.59 s for the whole process (the median of 4 runs alternating with this benchmark,
+issue 12's review), and 301 frames in 4.9 s (../shared/data/README.md, which does not say what that
+time includes, so no per-frame ratio is formed with it).
 
     python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz] [--smpl-fit]
+                                          [--repeats N] [--processes N]
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
 A prediction's joints are NaN where that joint was not triangulated (a partly seen person): a scorer must
@@ -20,6 +32,9 @@ import argparse
 import json
 import logging
 import os
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -39,8 +54,12 @@ log = logging.getLogger(__name__)
 
 DEFAULT_DATA = SHARED_DATA / "shelf_4da"
 FIRST_FRAME = 300
-PEER_FPS = 301 / 4.9
 PEER_AVERAGE_PCP = 97.92   # the peer's published average under this protocol: checks the scorer
+#: 4D Association's C++ speed on these detections; it cannot be re-run here (its source is not in
+#: ../shared/data), so these are constants, never a baseline of this run.
+PEER_LABEL = "measured once on this machine type, not in this run"
+PEER_WHOLE_PROCESS_S = 5.59  # evaluate_shelf as a process: start-up, parsing, 301 frames, output (issue 12)
+PEER_FRAMES_S = 4.9          # "301 frames in 4.9 s" (../shared/data/README.md): what it includes is not recorded
 
 
 def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
@@ -106,16 +125,45 @@ def write_npz(path: Path, **arrays: np.ndarray) -> None:
         raise
 
 
+def spread(values: list[float], digits: int = 2) -> dict:
+    """min / median / max of repeated measurements, rounded."""
+    v = sorted(values)
+    return {"min": round(v[0], digits), "median": round(float(np.median(v)), digits), "max": round(v[-1], digits),
+            "n": len(v)}
+
+
+def whole_processes(n: int, argv: list[str]) -> dict:
+    """Wall and CPU seconds of `n` fresh processes of this benchmark with `argv`, one after another."""
+    walls, cpus, results = [], [], []
+    for _ in range(n):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "avatarpose_core.bench.shelf", *argv], capture_output=True,
+                              text=True)
+        walls.append(time.perf_counter() - start)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if done.returncode != 0:
+            raise SystemExit(f"bench.shelf child process failed:\n{done.stderr.strip()}")
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+        results.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    return {"wall_s": walls, "cpu_s": cpus, "results": results}
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--head-rule", choices=HEAD_RULES, default="ears")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--smpl-fit", action="store_true", help="also score SMPL fitted to the tracks")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of the pipeline in this process (per-frame spread)")
+    parser.add_argument("--processes", type=int, default=0,
+                        help="time this many fresh processes of the benchmark instead (whole-process spread)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if not args.data.exists():
         raise SystemExit(f"Shelf data not found at {args.data}")
+    if args.processes > 0:
+        return main_processes(args)
 
     cameras = read_4da_calibration(args.data / "shelf" / "calibration.json")
     names = sorted(cameras, key=int)
@@ -124,22 +172,29 @@ def main(argv: list[str] | None = None) -> dict:
                                   cameras[n].width, cameras[n].height) for n in names]
     parse_s = time.perf_counter() - t0
     geometry = ViewGeometry.from_cameras([cameras[n] for n in names])
-    seq, run_s, cpu_s = run_pipeline(detections, geometry)
     num_frames = len(detections[0])
+    runs = [run_pipeline(detections, geometry) for _ in range(max(1, args.repeats))]
+    seq = runs[0][0]
+    fps = [num_frames / wall for _, wall, _ in runs]
+    cpu_fps = [num_frames / cpu for _, _, cpu in runs]
+    t0 = time.perf_counter()
     joints, frame, track = shelf_predictions(seq, args.head_rule)
-
     gt_file = np.load(args.data / "shelf_gt_frames300_600_mm.npz")
     gt, frames = gt_file["gt"], gt_file["frames"]
     ours = shelf_pcp(group_by_frame(joints, frame, frames), gt)
     peer = np.load(args.data / "pred_4DA_shelf14_mm.npz")
     theirs = shelf_pcp(group_by_frame(peer["joints"], peer["frame"], frames), gt)
-    fps, cpu_fps = num_frames / run_s, num_frames / cpu_s
+    score_s = time.perf_counter() - t0
     log.info("Shelf, %d frames, %d views, head rule %r", num_frames, len(names), args.head_rule)
     for label, r in (("ours", ours), ("4DA peer", theirs)):
         log.info("%-9s PCP actors 1-3 %s  average %.2f  recall %.3f  MPJPE %.1f mm", label,
                  " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
-    log.info("speed: %.1f frames/s wall (%.2f x the peer's %.0f), %.1f frames/s of CPU time; parsing %.2f s",
-             fps, fps / PEER_FPS, PEER_FPS, cpu_fps, parse_s)
+    per_frame, per_frame_cpu = spread(fps, 1), spread(cpu_fps, 1)
+    log.info("per frame (parsing excluded): %.1f frames/s wall (min %.1f, max %.1f over %d runs), %.1f frames/s of "
+             "CPU time; parsing %.2f s, scoring both outputs %.2f s", per_frame["median"], per_frame["min"],
+             per_frame["max"], per_frame["n"], per_frame_cpu["median"], parse_s, score_s)
+    log.info("4D Association's C++ (%s): 301 frames in %.1f s (scope not recorded); whole process %.2f s",
+             PEER_LABEL, PEER_FRAMES_S, PEER_WHOLE_PROCESS_S)
     scorer_ok = abs(theirs.average - PEER_AVERAGE_PCP) < 0.005
     if not scorer_ok:
         log.warning("scorer check FAILED: the peer's output scores %.2f, expected %.2f", theirs.average,
@@ -158,12 +213,41 @@ def main(argv: list[str] | None = None) -> dict:
     result = {"benchmark": "shelf", "frames": num_frames, "head_rule": args.head_rule,
               "ours": ours.as_dict(), "peer_4da": theirs.as_dict(),
               "scorer_check": {"peer_average": round(theirs.average, 2), "expected": PEER_AVERAGE_PCP, "ok": scorer_ok},
-              "fps": round(fps, 1),
-              "fps_ratio_to_peer": round(fps / PEER_FPS, 2),
-              "cpu_fps": round(cpu_fps, 1), "parse_s": round(parse_s, 2),
+              "fps": per_frame["median"], "fps_spread": per_frame,
+              "cpu_fps": per_frame_cpu["median"], "parse_s": round(parse_s, 2), "score_s": round(score_s, 2),
+              "peer_speed": {"frames_s": PEER_FRAMES_S, "whole_process_s": PEER_WHOLE_PROCESS_S, "label": PEER_LABEL},
               "tracks": int(len(seq.track_ids))}
     if args.smpl_fit:
         result["smpl_fit"] = {**smpl.as_dict(), "seconds": round(fit_s, 1)}
+    print(json.dumps(result))
+    return result
+
+
+def main_processes(args: argparse.Namespace) -> dict:
+    """`--processes N`: the whole-process figure, with the per-frame figure of the same processes beside it."""
+    child = ["--data", str(args.data), "--head-rule", args.head_rule]
+    runs = whole_processes(args.processes, child)
+    wall, cpu = spread(runs["wall_s"]), spread(runs["cpu_s"])
+    fps = spread([r["fps"] for r in runs["results"]], 1)
+    first = runs["results"][0]
+    ratio = spread([PEER_WHOLE_PROCESS_S / w for w in runs["wall_s"]])
+    log.info("Shelf, %d frames: ours PCP average %.2f (4DA %.2f, same scorer)", first["frames"],
+             first["ours"]["pcp_average"], first["peer_4da"]["pcp_average"])
+    log.info("whole process (start-up, parsing, pipeline, scoring both outputs), %d fresh processes: "
+             "%.2f s wall (min %.2f, max %.2f), %.2f s CPU", wall["n"], wall["median"], wall["min"], wall["max"],
+             cpu["median"])
+    log.info("per frame in the same processes (parsing excluded): %.1f frames/s (min %.1f, max %.1f)",
+             fps["median"], fps["min"], fps["max"])
+    log.info("4D Association's evaluate_shelf, whole process: %.2f s (%s): ours %.2f x as fast (min %.2f, max %.2f)",
+             PEER_WHOLE_PROCESS_S, PEER_LABEL, ratio["median"], ratio["min"], ratio["max"])
+    result = {"benchmark": "shelf_processes", "processes": args.processes, "frames": first["frames"],
+              "ours_pcp_average": first["ours"]["pcp_average"], "peer_pcp_average": first["peer_4da"]["pcp_average"],
+              "whole_process_wall_s": wall, "whole_process_cpu_s": cpu, "per_frame_fps": fps,
+              "parse_s": spread([r["parse_s"] for r in runs["results"]]),
+              "score_s": spread([r["score_s"] for r in runs["results"]]),
+              "peer_whole_process_s": PEER_WHOLE_PROCESS_S, "peer_label": PEER_LABEL,
+              "peer_whole_process_ratio": ratio,
+              "load_1min": round(os.getloadavg()[0], 2)}
     print(json.dumps(result))
     return result
 
