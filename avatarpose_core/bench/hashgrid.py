@@ -1,16 +1,19 @@
 """Hash-grid encoding throughput: the fast backend against the naive formulation, measured in the same run.
 
-    python -m avatarpose_core.bench.hashgrid [--threads 2] [--batch 65536] [--repeats 5] [--fresh-build]
+    python -m avatarpose_core.bench.hashgrid [--threads 2] [--batch 65536] [--repeats 5] [--configs cpu,...]
+                                             [--fresh-build]
 
-For the release configuration (Instant-NGP: 16 levels x 2, 2^19 rows) and the CPU configuration
-(``HashGridConfig.cpu()``), measures samples per second of
+For the release configuration (Instant-NGP: 16 levels x 2, 2^19 rows), the CPU configuration
+(``HashGridConfig.cpu()``) and the avatar trainer's CPU preset, measures samples per second of
   - forward only (no autograd), and
   - forward + backward w.r.t. the table (avatar training) and w.r.t. table and points (pose refinement),
 for the ``auto`` backend (the C++ kernels on CPU), the vectorised ``torch`` backend (the CUDA path), and
-the ``naive`` reference (these two on ``--baseline-batch`` samples, ``--baseline-repeats`` times: they are
-~100x slower). Each figure is the best of interleaved runs (the machine is shared, so the minimum is the
-least noisy estimate). ``--fresh-build`` first builds the C++ kernels in an empty
-folder to time a first build. Targets on 2 cores, CPU configuration: >= 10x naive and >= 1 M samples/s
+the ``naive`` reference. Every backend runs the same points (``--batch``), the same number of times
+(``--repeats``), interleaved (repetition r runs every backend and mode once before repetition r + 1), so
+a busy spell of the shared machine hits them all. Rates are given as min / median / max over the
+repetitions; a speed-up is the median (and min / max) of the per-repetition ratios, naive time over fast
+time within the same repetition. ``--fresh-build`` first builds the C++ kernels in an empty folder to
+time a first build. Targets on 2 cores, CPU configuration: >= 10x naive and >= 1 M samples/s
 forward + backward. Prints a table, then JSON on the last line.
 """
 from __future__ import annotations
@@ -60,13 +63,21 @@ def _step(encoding: HashGridEncoding, x: torch.Tensor, grad: torch.Tensor, mode:
     return run
 
 
-def measure(config: HashGridConfig, batch: int, repeats: int, baseline_batch: int, baseline_repeats: int,
-            seed: int = 0) -> dict:
-    """Best-of-repeats samples/s of every backend and mode for one configuration.
+def _spread(values: list[float]) -> dict:
+    v = sorted(values)
+    return {"min": v[0], "median": v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2]),
+            "max": v[-1]}
 
-    The naive and torch backends run ``baseline_batch`` samples (a slice of the same points), fewer times:
-    they are ~100x slower, and their per-sample rate no longer depends on the batch at these sizes.
+
+def measure(config: HashGridConfig, batch: int, repeats: int, seed: int = 0) -> dict:
+    """Samples/s of every backend and mode for one configuration: the same ``batch`` points for all of them,
+    ``repeats`` interleaved repetitions each (after one warm-up call).
+
+    Returns the medians as ``samples_per_s`` etc., their min / median / max in ``spread`` (samples/s of
+    each backend and mode, and the per-repetition speed-ups), and the configuration.
     """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
     g = torch.Generator().manual_seed(seed)
     x = torch.rand(batch, 3, generator=g)
     encodings = {}
@@ -76,34 +87,38 @@ def measure(config: HashGridConfig, batch: int, repeats: int, baseline_batch: in
     encodings["torch"].table.data.copy_(encodings["auto"].table.data)
     encodings["naive"].table.data.copy_(encodings["auto"].table.data)
     grad = torch.randn(batch, config.output_dim, generator=g)
-    sizes = {b: batch if b == "auto" else min(batch, baseline_batch) for b in BACKENDS}
-    steps = {(b, m): _step(encodings[b], x[: sizes[b]], grad[: sizes[b]], m) for b in BACKENDS for m in MODES}
+    # mode by mode, the fast backend right before the naive one: each ratio pairs two neighbouring calls
+    steps = {(b, m): _step(encodings[b], x, grad, m) for m in MODES for b in ("auto", "naive", "torch")}
     for run in steps.values():  # warm-up: extension load, allocator, OpenMP pool
         run()
-    best = {key: float("inf") for key in steps}
-    for rep in range(repeats):  # interleaved, so that a busy spell of the machine hits every backend
-        for (backend, mode), run in steps.items():
-            if backend != "auto" and rep >= baseline_repeats:
-                continue
+    times: dict[tuple[str, str], list[float]] = {key: [] for key in steps}
+    for _ in range(repeats):  # interleaved, so that a busy spell of the machine hits every backend
+        for key, run in steps.items():
             start = time.perf_counter()
             run()
-            best[backend, mode] = min(best[backend, mode], time.perf_counter() - start)
-    rate = {(b, m): sizes[b] / seconds for (b, m), seconds in best.items()}
+            times[key].append(time.perf_counter() - start)
+    rates = {key: _spread([batch / t for t in ts]) for key, ts in times.items()}
+    speedups = {m: _spread([n / a for n, a in zip(times["naive", m], times["auto", m])]) for m in MODES}
     result = {
         "levels": config.levels, "features_per_level": config.features_per_level,
         "log2_hashmap_size": config.log2_hashmap_size, "base_resolution": config.base_resolution,
         "per_level_scale": config.per_level_scale, "params": encodings["auto"].table.numel(),
         "finest_resolution": encodings["auto"].layout.resolutions[-1],
         "dense_levels": encodings["auto"].layout.hashed.count(False),
-        "backend": encodings["auto"].backend_for(x.device), "batch": batch, "baseline_batch": sizes["naive"],
-        # the headline figures: forward + backward w.r.t. the table
-        "samples_per_s": rate["auto", "train"], "naive_samples_per_s": rate["naive", "train"],
-        "speedup": rate["auto", "train"] / rate["naive", "train"],
-        "forward_samples_per_s": rate["auto", "forward"], "naive_forward_samples_per_s": rate["naive", "forward"],
-        "forward_speedup": rate["auto", "forward"] / rate["naive", "forward"],
-        "x_grad_samples_per_s": rate["auto", "train_x"], "naive_x_grad_samples_per_s": rate["naive", "train_x"],
-        "x_grad_speedup": rate["auto", "train_x"] / rate["naive", "train_x"],
-        "torch_samples_per_s": rate["torch", "train"], "torch_forward_samples_per_s": rate["torch", "forward"],
+        "backend": encodings["auto"].backend_for(x.device), "batch": batch, "repeats": repeats,
+        # the headline figures: forward + backward w.r.t. the table (medians)
+        "samples_per_s": rates["auto", "train"]["median"], "naive_samples_per_s": rates["naive", "train"]["median"],
+        "speedup": speedups["train"]["median"],
+        "forward_samples_per_s": rates["auto", "forward"]["median"],
+        "naive_forward_samples_per_s": rates["naive", "forward"]["median"],
+        "forward_speedup": speedups["forward"]["median"],
+        "x_grad_samples_per_s": rates["auto", "train_x"]["median"],
+        "naive_x_grad_samples_per_s": rates["naive", "train_x"]["median"],
+        "x_grad_speedup": speedups["train_x"]["median"],
+        "torch_samples_per_s": rates["torch", "train"]["median"],
+        "torch_forward_samples_per_s": rates["torch", "forward"]["median"],
+        "spread": {**{f"{b}_{m}_samples_per_s": rates[b, m] for b in BACKENDS for m in MODES},
+                   **{f"{m}_speedup": speedups[m] for m in MODES}},
     }
     return result
 
@@ -189,10 +204,8 @@ def time_first_build() -> float:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2, help="torch / OpenMP threads")
-    parser.add_argument("--batch", type=int, default=65536, help="samples per call")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--baseline-batch", type=int, default=8192, help="samples per call of naive/torch")
-    parser.add_argument("--baseline-repeats", type=int, default=2)
+    parser.add_argument("--batch", type=int, default=65536, help="samples per call, every backend")
+    parser.add_argument("--repeats", type=int, default=5, help="timed calls of every backend and mode")
     parser.add_argument("--configs", default="release,cpu,avatar_cpu_fast", help=f"comma-separated, from {sorted(CONFIGS)}")
     parser.add_argument("--fit-steps", type=int, default=0,
                         help="also train each configuration this many steps on a body-surface colour field")
@@ -201,8 +214,7 @@ def main(argv: list[str] | None = None) -> dict:
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
     torch.set_num_threads(args.threads)
 
-    report: dict = {"threads": args.threads, "batch": args.batch, "repeats": args.repeats,
-                    "baseline_batch": args.baseline_batch, "baseline_repeats": args.baseline_repeats}
+    report: dict = {"threads": args.threads, "batch": args.batch, "repeats": args.repeats}
     if args.fresh_build:
         report["first_build_s"] = time_first_build()
     from avatarpose_core.avatar.hash_kernels_cpp import load_library
@@ -214,20 +226,23 @@ def main(argv: list[str] | None = None) -> dict:
     for name in args.configs.split(","):
         if name not in CONFIGS:
             parser.error(f"unknown configuration {name!r}; choose from {sorted(CONFIGS)}")
-        r = measure(CONFIGS[name], args.batch, args.repeats, args.baseline_batch, args.baseline_repeats)
+        r = measure(CONFIGS[name], args.batch, args.repeats)
         if args.fit_steps > 0:
             r.update(fit_quality(CONFIGS[name], args.fit_steps))
         report["configs"][name] = r
         print(f"{name}: {r['levels']} levels x {r['features_per_level']}, 2^{r['log2_hashmap_size']} rows, "
-              f"{r['params'] / 1e6:.2f} M params, backend {r['backend']}, batch {args.batch} "
-              f"(naive/torch {r['baseline_batch']}), {args.threads} threads")
-        for label, fast, naive in (("forward", "forward_samples_per_s", "naive_forward_samples_per_s"),
-                                   ("fwd+bwd (table)", "samples_per_s", "naive_samples_per_s"),
-                                   ("fwd+bwd (table, x)", "x_grad_samples_per_s", "naive_x_grad_samples_per_s")):
-            print(f"  {label:20s} {r[fast] / 1e6:7.3f} M/s   naive {r[naive] / 1e6:7.3f} M/s   "
-                  f"x{r[fast] / r[naive]:6.1f}")
-        print(f"  torch backend        fwd {r['torch_forward_samples_per_s'] / 1e6:.3f} M/s, "
-              f"fwd+bwd {r['torch_samples_per_s'] / 1e6:.3f} M/s")
+              f"{r['params'] / 1e6:.2f} M params, backend {r['backend']}, batch {args.batch} for every backend, "
+              f"{args.repeats} interleaved repetitions, {args.threads} threads; M samples/s min / median / max")
+        spread = r["spread"]
+        for label, mode in (("forward", "forward"), ("fwd+bwd (table)", "train"), ("fwd+bwd (table, x)", "train_x")):
+            fast, naive, ratio = spread[f"auto_{mode}_samples_per_s"], spread[f"naive_{mode}_samples_per_s"], \
+                spread[f"{mode}_speedup"]
+            print(f"  {label:20s} {fast['min'] / 1e6:6.3f} / {fast['median'] / 1e6:6.3f} / {fast['max'] / 1e6:6.3f}   "
+                  f"naive {naive['min'] / 1e6:6.3f} / {naive['median'] / 1e6:6.3f} / {naive['max'] / 1e6:6.3f}   "
+                  f"x{ratio['min']:.1f} / x{ratio['median']:.1f} / x{ratio['max']:.1f}")
+        torch_fwd, torch_train = spread["torch_forward_samples_per_s"], spread["torch_train_samples_per_s"]
+        print(f"  torch backend        fwd {torch_fwd['median'] / 1e6:.3f} M/s, fwd+bwd {torch_train['median'] / 1e6:.3f} M/s"
+              " (medians)")
         if "fit_psnr_db" in r:
             print(f"  fit: {r['fit_steps']} steps of {r['fit_batch']} in {r['fit_seconds']:.1f} s, "
                   f"held-out PSNR {r['fit_psnr_db']:.2f} dB")
