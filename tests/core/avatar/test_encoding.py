@@ -208,16 +208,35 @@ def test_fast_backend_matches_naive_in_float32(backend):
     torch.testing.assert_close(grads[0], ref_grads[0], rtol=1e-4, atol=1e-4)
 
 
-def test_bench_measures_speedup_over_naive():
-    from avatarpose_core.bench.hashgrid import measure
+def test_bench_times_every_backend_alike_and_the_kernels_beat_naive(monkeypatch):
+    from avatarpose_core.bench import hashgrid
 
+    calls: dict[tuple[str, str], list[int]] = {}
+    real_step = hashgrid._step
+
+    def counted_step(encoding, x, grad, mode):  # records the batch of every timed call, per backend and mode
+        run = real_step(encoding, x, grad, mode)
+        key = (encoding.config.backend, mode)
+
+        def counted() -> None:
+            calls.setdefault(key, []).append(x.shape[0])
+            run()
+        return counted
+
+    monkeypatch.setattr(hashgrid, "_step", counted_step)
     config = HashGridConfig(levels=6, log2_hashmap_size=14)  # small table: the naive backward stays cheap
-    r = measure(config, batch=4096, repeats=5, baseline_batch=1024, baseline_repeats=1)
+    r = hashgrid.measure(config, batch=2048, repeats=3)
     assert r["backend"] == "cpp" and r["levels"] == 6 and r["params"] == HashGridEncoding(config).table.numel()
-    # The fused kernels are 20-2000x the naive formulation here (best of 5 against 1 run); 2x leaves room
-    # for a machine shared with other jobs.
+    # like with like: every backend and mode ran the same batch the same number of times (1 warm-up + 3)
+    assert set(calls) == {(b, m) for b in hashgrid.BACKENDS for m in hashgrid.MODES}
+    assert all(batches == [2048] * 4 for batches in calls.values()), calls
+    assert r["batch"] == 2048 and r["repeats"] == 3
+    for mode in hashgrid.MODES:
+        s = r["spread"][f"{mode}_speedup"]
+        assert s["min"] <= s["median"] <= s["max"]
+    # The fused kernels are 10-100x the naive formulation on the same batch (median of the per-repetition
+    # ratios); 2x leaves room for a machine shared with other jobs.
     assert r["speedup"] > 2 and r["forward_speedup"] > 2 and r["x_grad_speedup"] > 2
-    assert r["samples_per_s"] == pytest.approx(r["speedup"] * r["naive_samples_per_s"])
 
 
 def test_without_a_compiler_auto_falls_back_to_torch_with_a_warning(monkeypatch, caplog):
