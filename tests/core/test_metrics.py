@@ -1,14 +1,13 @@
 """Metrics on hand-made cases with known answers, and the published Shelf figures of the 4DA peer."""
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from avatarpose_core.metrics import (
     SHELF_LIMBS, MetricsError, average_precision, evaluate_frames, group_by_frame, limb_correct,
     match_people, mpjpe_matrix, shelf_pcp)
+from avatarpose_core.shared_data import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "shelf_4da"
+DATA = SHARED_DATA / "shelf_4da"
 BONES = [(0, 1), (1, 2)]
 
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from avatarpose_core.cameras import Camera
+from avatarpose_core.shared_data import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+DATA = SHARED_DATA
 
 
 @pytest.fixture(scope="session")

@@ -6,8 +6,9 @@ import pytest
 
 from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.openpose import PAF_EXPONENT, PAF_LIMBS, DetectionFrame, assemble_people, read_detections
+from avatarpose_core.shared_data import SHARED_DATA
 
-SHELF = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "shelf_4da" / "shelf"
+SHELF = SHARED_DATA / "shelf_4da" / "shelf"
 
 
 def write_frame_file(path: Path, frames: list[DetectionFrame], width: int, height: int) -> None:

@@ -1,5 +1,4 @@
 """The Shelf pipeline on its first 40 frames: real detections -> tracked people scored with the protocol."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,8 +8,9 @@ from avatarpose_core.cameras import read_4da_calibration
 from avatarpose_core.init.association import ViewGeometry
 from avatarpose_core.init.openpose import read_detections
 from avatarpose_core.metrics import group_by_frame, shelf_pcp
+from avatarpose_core.shared_data import SHARED_DATA
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "shelf_4da"
+DATA = SHARED_DATA / "shelf_4da"
 FRAMES = 40
 
 

@@ -7,9 +7,6 @@ from scipy.spatial.transform import Rotation
 from avatarpose_core.body import load_body_model
 from avatarpose_core.synth.motion_types import Motion, PersonMotion
 
-REPO_ROOT = __import__("pathlib").Path(__file__).resolve().parents[3]
-SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
-
 
 @pytest.fixture(scope="session")
 def body_model():

@@ -1,13 +1,12 @@
 """The BVH parser and forward kinematics, on the real CMU interaction takes and on malformed input."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from avatarpose_core.shared_data import SHARED_DATA
 from avatarpose_core.synth.bvh import BVHError, forward_kinematics, parse_bvh, read_bvh, rest_positions
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "cmu_interaction"
+DATA = SHARED_DATA / "cmu_interaction"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"CMU interaction data not found at {DATA}")
 CMU_UNIT_M = 0.0254 / 0.45
 

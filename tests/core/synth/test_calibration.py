@@ -4,11 +4,11 @@ import json
 import numpy as np
 import pytest
 
+from avatarpose_core.shared_data import SHARED_DATA
 from avatarpose_core.synth.calibrate_detector import STATS_FILE, TOLERANCES, capture_statistics, real_statistics
 from avatarpose_core.synth.detector_stats import DetectionTally
 from avatarpose_core.synth.scene import SceneConfig, make_scene
 
-SHARED_DATA = __import__("pathlib").Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 STORED = json.loads(STATS_FILE.read_text())["figures"]
 

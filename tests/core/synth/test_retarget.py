@@ -1,20 +1,19 @@
 """Retargeting the CMU two-person takes onto the body model: joints follow the capture, contact is
 kept, feet are on the floor, the pair keeps its real relative placement."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 
 from avatarpose_core.body import load_body_model
+from avatarpose_core.shared_data import SHARED_DATA
 from avatarpose_core.synth.bvh import forward_kinematics, read_bvh
 from avatarpose_core.synth.motion import MotionError, closest_contact_time, load_bvh_motion
 from avatarpose_core.synth.motion_types import lerp
 from avatarpose_core.synth.pose_transfer import BVH_TO_WORLD, CMU_TARGET_BONES, normalised_targets
 from avatarpose_core.synth.retarget import CMU_UNIT_M, motion_joints, motion_vertices
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "cmu_interaction"
+DATA = SHARED_DATA / "cmu_interaction"
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"CMU interaction data not found at {DATA}")
 HANDSHAKE = [DATA / "18_01.bvh", DATA / "19_01.bvh"]
 
