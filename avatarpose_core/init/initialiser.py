@@ -9,6 +9,8 @@ SMPL is fitted to each person's joints over the window; shapes of known people s
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -44,6 +46,24 @@ class InitConfig:
     # every output carry them, so they compare directly), another joint set name regressed from the fitted
     # mesh, or "skeleton" (the input detector's skeleton). People without a fit always carry the skeleton.
     output_joints: str = "smpl24"
+    # torch CPU threads during the SMPL fits (0: leave torch's setting). The fits are small batches: more
+    # threads only wait on each other, and where other work shares the cores (a live node, a shared
+    # machine) they made a 16-frame window's fit 10x slower than one thread (14.9 s against 1.4 s).
+    torch_threads: int = 1
+
+
+@contextmanager
+def _torch_threads(threads: int) -> Iterator[None]:
+    """torch's CPU thread count set to `threads` (> 0) for the block, then restored."""
+    if threads <= 0 or threads == torch.get_num_threads():
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class Initialiser:
@@ -151,6 +171,10 @@ class Initialiser:
 
     def _fit(self, seq, views) -> dict[int, tuple]:
         """SMPL fits of the window's tracks: {track id: (SMPLFit, row)}; known people keep their shape."""
+        with _torch_threads(self.config.torch_threads):
+            return self._fit_tracks(seq, views)
+
+    def _fit_tracks(self, seq, views) -> dict[int, tuple]:
         fits: dict[int, tuple] = {}
         known = [t for t, tid in enumerate(seq.track_ids) if int(tid) in self.betas]
         new = [t for t, tid in enumerate(seq.track_ids) if int(tid) not in self.betas]
