@@ -4,6 +4,7 @@
   from the .msg files in msg_defs/avatarpose_msgs/msg.
 - `bag`: crash-safe `BagWriter` and damage-tolerant `BagReader` for rosbag2 (MCAP, sqlite3), `qos` the
   profiles recorded per topic.
+- `capture_bag`: `read_capture_bag`, a capture bag back as multi-view frames and ground truth.
 - conversions between our in-memory types and ROS messages: `images`, `cameras` (CameraInfo + /tf_static),
   `people`, `keypoints`, and (import them from their modules: they load the body model package, hence
   torch) `markers` (skeleton MarkerArray) and `tf` (REP-155 body frames).
@@ -12,6 +13,7 @@ No rclpy here: messages are rosbags dataclasses, which serialise to the same CDR
 
 from .bag import BagMessage, BagReader, BagTopic, BagWriter
 from .cameras import camera_to_camera_info, cameras_from_ros, cameras_to_tf_static
+from .capture_bag import CaptureBag, read_capture_bag
 from .errors import BagError, RosMsgError
 from .header import make_header, stamp_ns
 from .images import (
@@ -28,8 +30,9 @@ from .people import people_from_msg, people_to_msg
 from .typestore import get_typestore
 
 __all__ = [
-    "BagError", "BagMessage", "BagReader", "BagTopic", "BagWriter", "RosMsgError",
+    "BagError", "BagMessage", "BagReader", "BagTopic", "BagWriter", "CaptureBag", "RosMsgError",
     "camera_to_camera_info", "cameras_from_ros", "cameras_to_tf_static", "compressed_to_rgb", "get_typestore",
     "image_to_array", "image_to_mask", "image_to_rgb", "keypoints_from_msg", "keypoints_to_msg", "make_header",
-    "mask_to_image", "people_from_msg", "people_to_msg", "rgb_to_compressed", "rgb_to_image", "stamp_ns",
+    "mask_to_image", "people_from_msg", "people_to_msg", "read_capture_bag", "rgb_to_compressed", "rgb_to_image",
+    "stamp_ns",
 ]

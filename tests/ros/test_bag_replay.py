@@ -6,34 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from avatarpose_core.rosmsg import BagReader, cameras_from_ros, image_to_rgb, image_to_mask, keypoints_from_msg, people_from_msg
+from avatarpose_core.rosmsg import BagReader, people_from_msg, read_capture_bag
 from avatarpose_ros.evaluation import score_against_ground_truth
 
 OUTPUTS = {"/avatarpose/people", "/avatarpose/markers", "/diagnostics", "/tf", "/avatarpose/overlay"}
-
-
-def _bag_frames(bag_path):
-    """MultiViewFrames and ground truth of a bag, read with rosmsg alone (no avatarpose_ros code)."""
-    from avatarpose_core.capture import MultiViewFrame, ViewFrame
-    by_stamp, infos, tfs, truth = {}, {}, [], {}
-    with BagReader(bag_path) as bag:
-        for topic, _, stamp, msg in bag.messages():
-            if topic == "/tf_static":
-                tfs.append(msg)
-            elif topic == "/groundtruth/people":
-                truth[stamp] = people_from_msg(msg)
-            else:
-                cam, kind = topic.strip("/").split("/", 1)
-                if kind == "camera_info":
-                    infos.setdefault(cam, msg)
-                by_stamp.setdefault(stamp, {}).setdefault(cam, {})[kind] = msg
-    cameras = cameras_from_ros(infos, tfs)
-    frames = []
-    for index, stamp in enumerate(sorted(by_stamp)):
-        views = {cam: ViewFrame(cameras[cam], image_to_rgb(m["image_raw"]), image_to_mask(m["mask"]),
-                                keypoints_from_msg(m["keypoints"])) for cam, m in sorted(by_stamp[stamp].items())}
-        frames.append(MultiViewFrame(index, stamp, views))
-    return cameras, frames, truth
 
 
 def test_replay_output_reads_back_with_rosbags(replay, sample_bag):
@@ -84,7 +60,7 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
     from avatarpose_core.body import load_body_model
     from avatarpose_core.init.initialiser import InitConfig, Initialiser
 
-    cameras, frames, truth = _bag_frames(sample_bag)
+    cameras, frames, truth = read_capture_bag(sample_bag)  # rosmsg alone, no avatarpose_ros code
     body = load_body_model()
     direct = Initialiser(cameras, InitConfig(), body_model=body).process_window(frames)
     with BagReader(replay.output) as out:   # what a downstream consumer reads, not the in-memory results
@@ -98,3 +74,4 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
     read_back = score_against_ground_truth(list(ours.values()), truth, 1_000_000)
     assert read_back.mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
     assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
+
