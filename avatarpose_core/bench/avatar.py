@@ -1,9 +1,10 @@
 """Avatar learning on a synthetic capture with ground-truth poses: held-out view quality versus wall time.
 
     python -m avatarpose_core.bench.avatar [--budget 120] [--preset cpu_fast] [--threads 1] [--out out]
+                                           [--frames 8] [--size 256x192]
 
 Makes a 2-person capture of a real handshake (CMU mocap 18_01/19_01 from ../shared/data; 5 cameras,
-8 frames, 256x192, exact masks), trains one avatar per person on cam0..cam3 with the ground-truth poses
+8 frames, 256x192 by default, exact masks), trains one avatar per person on cam0..cam3 with the ground-truth poses
 for `--budget` seconds of training wall time (set-up and field initialisation included), and scores the
 held-out cam4 along the way: PSNR inside the people's bounding box against the masked ground truth and
 the IoU of rendered opacity > 0.5 with the union mask. Then times full-image rendering of the two
@@ -63,8 +64,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--checkpoints", default="15,30,60,90,120", help="training seconds to score at")
     parser.add_argument("--out", default="out", help="folder of the PNG")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--frames", type=int, default=8, help="frames of the capture (smaller: a quick check)")
+    parser.add_argument("--size", default="256x192", help="image size WxH of the capture (smaller: a quick check)")
     parser.add_argument("--device", default="cpu", help="torch device of the body model and the avatars (cpu, cuda)")
     args = parser.parse_args(argv)
+    width, height = (int(v) for v in args.size.split("x"))
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.threads > 0:
         torch.set_num_threads(args.threads)
@@ -73,7 +77,7 @@ def main(argv: list[str] | None = None) -> dict:
     motion = tuple(str(DATA / m) for m in MOTION)
     if not all(Path(m).is_file() for m in motion):
         raise SystemExit(f"avatar bench: motion files {motion} not found (../shared/data beside the repository)")
-    capture = make_scene(SceneConfig(people=2, cameras=5, frames=8, width=256, height=192, mask_errors=False,
+    capture = make_scene(SceneConfig(people=2, cameras=5, frames=args.frames, width=width, height=height, mask_errors=False,
                                      motion=motion, seed=args.seed))
     scene_s = time.perf_counter() - t0
     body_model = load_body_model(device=args.device)
@@ -124,11 +128,12 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"avatar bench: {stats.steps} steps in {stats.seconds:.1f} s training "
           f"({torch.get_num_threads()} threads); held-out {HELD_OUT} over {len(scores)} frames: "
           f"PSNR {psnr:.2f} dB (in the people's box), mask IoU {iou:.3f}")
-    print(f"render 256x192, 2 people: {render_s:.2f} s/image with occupancy skipping, {no_skip_s:.2f} s "
+    print(f"render {width}x{height}, 2 people: {render_s:.2f} s/image with occupancy skipping, {no_skip_s:.2f} s "
           f"without (x{no_skip_s / render_s:.2f})")
     print(f"held-out render | ground truth: {png.resolve()}")
     result = {
-        "bench": "avatar", "preset": args.preset, "threads": torch.get_num_threads(),
+        "bench": "avatar", "preset": args.preset, "threads": torch.get_num_threads(), "frames": args.frames,
+        "size": [width, height],
         "scene_s": round(scene_s, 1), "train_s": round(stats.seconds, 1), "steps": stats.steps,
         "psnr_db": round(psnr, 2), "iou": round(iou, 3), "render_s_per_image": round(render_s, 3),
         "render_s_no_skip": round(no_skip_s, 3), "skip_speedup": round(no_skip_s / render_s, 2),
