@@ -1,21 +1,94 @@
-"""Every benchmark module imports and has a `main`: a moved or renamed module fails here, not in a user's hands."""
+"""Every benchmark runs end to end in its smallest configuration and prints its JSON on the last line: a
+moved module, a renamed option or a broken measurement fails here, not in a user's hands."""
 from __future__ import annotations
 
-import importlib
+import json
+import math
 import pkgutil
 
 import pytest
+import torch
 
 import avatarpose_core.bench as bench
+from avatarpose_core.shared_data import SHARED_DATA
 
 MODULES = sorted(m.name for m in pkgutil.iter_modules(bench.__path__))
 
+#: The smallest configuration of each benchmark ("{tmp}": a temporary folder).
+SMALLEST = {
+    "init_synth": ["--scenes", "hug", "--frames", "4", "--cameras", "3"],
+    "hashgrid": ["--configs", "cpu_8_levels", "--batch", "1024", "--repeats", "2"],
+    "synth_speed": ["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1", "--motion",
+                    "arm_over_shoulder"],
+    "rosmsg_io": ["--frames", "4"],
+    "body_model": ["--repeats", "2", "--threads", "1"],
+    "avatar": ["--budget", "1", "--checkpoints", "1", "--frames", "2", "--size", "96x72", "--out", "{tmp}"],
+}
+#: Benchmarks whose smallest configuration is their whole run, done by a test that pins its figures.
+RUN_ELSEWHERE = {"shelf": "tests/core/init/test_init_shelf.py"}
 
-def test_the_documented_benchmarks_exist():
+
+def test_every_benchmark_is_run_by_a_test():
     assert {"shelf", "init_synth", "hashgrid", "avatar", "synth_speed", "rosmsg_io", "body_model"} <= set(MODULES)
+    assert set(MODULES) == set(SMALLEST) | set(RUN_ELSEWHERE)
 
 
-@pytest.mark.parametrize("name", MODULES)
-def test_benchmark_module_imports_and_is_runnable(name):
-    module = importlib.import_module(f"avatarpose_core.bench.{name}")
-    assert callable(getattr(module, "main", None)), f"avatarpose_core.bench.{name} has no main()"
+@pytest.fixture
+def run_bench(capsys, tmp_path):
+    """Run `python -m avatarpose_core.bench.NAME` in-process with its smallest arguments; its JSON result.
+    torch's thread count is restored afterwards (benchmarks set it for themselves)."""
+    threads = torch.get_num_threads()
+
+    def run(name: str) -> dict:
+        import importlib
+        module = importlib.import_module(f"avatarpose_core.bench.{name}")
+        module.main([a.replace("{tmp}", str(tmp_path)) for a in SMALLEST[name]])
+        return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+    yield run
+    torch.set_num_threads(threads)
+
+
+def test_init_synth(run_bench):
+    (scene,) = run_bench("init_synth")["scenes"]
+    assert scene["motion"] == "hug" and scene["cameras"] == 3 and scene["frames"] == 4
+    for variant in ("triangulated", "smpl_fit_3d", "smpl_fit_2d"):
+        assert 0 < scene[variant]["mpjpe"] < 150 and scene[variant]["pcp"] > 50, (variant, scene[variant])
+
+
+def test_hashgrid(run_bench):
+    result = run_bench("hashgrid")
+    r = result["configs"]["cpu_8_levels"]
+    assert r["batch"] == 1024 and r["repeats"] == 2 and r["backend"] == "cpp"
+    for key, spread in r["spread"].items():
+        assert 0 < spread["min"] <= spread["median"] <= spread["max"], key
+    assert r["speedup"] == r["spread"]["train_speedup"]["median"]
+
+
+def test_synth_speed(run_bench):
+    result = run_bench("synth_speed")
+    assert result["within_budget"] and result["face_agreement"] > 0.999
+    assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0
+
+
+def test_rosmsg_io(run_bench):
+    result = run_bench("rosmsg_io")
+    assert all(math.isfinite(v) and v >= 0 for v in result.values() if isinstance(v, float))
+    assert result["rgb8_ms"] > 0 and result["copy_baseline_ms"] > 0
+
+
+def test_body_model(run_bench):
+    result = run_bench("body_model")
+    assert result["threads"] == 1
+    for key in ("batch2_fwd", "batch2_fwd_bwd", "batch32_fwd", "batch32_fwd_bwd"):
+        r = result[key]
+        assert r["ours_ms"] > 0 and r["smplx_ms"] > 0
+        assert r["ratio_spread"]["min"] <= r["ratio"] <= r["ratio_spread"]["max"], key
+
+
+@pytest.mark.skipif(not (SHARED_DATA / "cmu_interaction").is_dir(), reason="CMU motion capture not in ../shared/data")
+def test_avatar(run_bench, tmp_path):
+    result = run_bench("avatar")
+    assert result["frames"] == 2 and result["size"] == [96, 72] and result["steps"] >= 1
+    assert result["psnr_db"] > 15 and 0 < result["iou"] <= 1
+    assert (tmp_path / "avatar_heldout.png").stat().st_size > 1000

@@ -46,15 +46,6 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
         main(["--size", "big", "--out", str(tmp_path / "y")])
 
 
-def test_speed_bench_prints_json_last(capsys):
-    from avatarpose_core.bench.synth_speed import main as bench
-    assert bench(["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1",
-                  "--motion", "arm_over_shoulder"]) == 0
-    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert result["within_budget"] and result["face_agreement"] > 0.999
-    assert result["raster_numba_ms_per_view"] > 0 and result["numpy_over_numba"] > 0
-
-
 def test_killed_mid_render_leaves_nothing_behind(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "avatarpose_core.synth", "--motion", "hug", "--frames", "48",
                              "--bag", str(tmp_path / "bag"), "--out", str(tmp_path / "folder")],
