@@ -1,5 +1,4 @@
-"""`python -m avatarpose_core.synth` and the speed benchmark, run in-process."""
-import json
+"""`python -m avatarpose_core.synth`, run in-process and as a process (killed mid-render)."""
 import os
 import signal
 import subprocess
