@@ -114,12 +114,28 @@ def test_pixel_noise_scales_with_person_height(clean):
     assert abs(e.std() - 0.02) < 0.002 and abs(e.mean()) < 0.002
 
 
-def test_confidences_lower_when_occluded():
-    noise = DetectorNoise.level("real")
+def test_the_detector_gives_occluded_joints_lower_confidences(body_model, pair_motion):
+    """The detector itself, on a view where person 1 hides part of person 0: with the "real" confidences
+    (and nothing dropped, snapped, missed or swapped, so every joint keeps a score), the hidden joints of
+    person 0 score lower than its visible ones, and lower than person 1's, over 200 draws."""
+    capture = scene_behind(body_model, pair_motion, "clean")
+    hidden = occluded_joints(capture)
+    assert 3 <= hidden.sum() < 25
+    real = DetectorNoise.level("real")
+    noise = DetectorNoise(score_visible=real.score_visible, score_occluded=real.score_occluded,
+                          self_occlusion_margin=1e9)  # only occlusion by the other person counts here
+    view = capture.frames[0].views["cam0"]
+    render = type("R", (), {"instance": capture.instance[0]["cam0"], "depth": capture.depth[0]["cam0"]})
     rng = np.random.default_rng(0)
-    visible = rng.beta(*noise.score_visible, 5000).mean()
-    occluded = rng.beta(*noise.score_occluded, 5000).mean()
-    assert visible > occluded + 0.2
+    scores = {0: [], 1: []}
+    for _ in range(200):
+        for kp in detect(view.camera, capture.gt_keypoints[0], render, "body25", noise, rng):
+            scores[kp.person_id].append(kp.scores)
+    s0, s1 = np.array(scores[0]), np.array(scores[1])
+    assert s0.shape == (200, 25) and s1.shape == (200, 25) and (s0 > 0).all()
+    assert s0[:, hidden].mean() < s0[:, ~hidden].mean() - 0.2
+    assert s0[:, hidden].mean() < s1.mean() - 0.2
+    assert abs(s0[:, ~hidden].mean() - s1.mean()) < 0.05   # visible joints: the same distribution
 
 
 def test_unknown_level_is_refused():
