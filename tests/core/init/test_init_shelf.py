@@ -1,34 +1,61 @@
-"""The Shelf pipeline on its first 40 frames: real detections -> tracked people scored with the protocol."""
+"""The Shelf benchmark end to end on all 301 frames: real detections -> tracked people scored with the
+protocol. Its average PCP is the README's headline figure, pinned here within 0.05."""
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from avatarpose_core.bench.shelf import FIRST_FRAME, run_pipeline, shelf_predictions, write_npz
-from avatarpose_core.cameras import read_4da_calibration
-from avatarpose_core.init.association import ViewGeometry
-from avatarpose_core.init.openpose import read_detections
-from avatarpose_core.metrics import group_by_frame, shelf_pcp
+from avatarpose_core.bench import shelf
+from avatarpose_core.bench.shelf import FIRST_FRAME, write_npz
 from avatarpose_core.shared_data import SHARED_DATA
 
 DATA = SHARED_DATA / "shelf_4da"
-FRAMES = 40
+README = Path(__file__).resolve().parents[3] / "README.md"
+
+
+def readme_shelf_average() -> float:
+    """The average PCP of the README figures table's Shelf row (the bold figure)."""
+    row = next(line for line in README.read_text(encoding="utf-8").splitlines() if line.startswith("| Shelf, 301"))
+    return float(re.search(r"average \*\*([0-9.]+)\*\*", row).group(1))
 
 
 @pytest.mark.skipif(not DATA.exists(), reason="shared Shelf data (../shared/data/shelf_4da) not present")
-def test_first_frames_of_shelf(tmp_path):
-    cams = read_4da_calibration(DATA / "shelf" / "calibration.json")
-    names = sorted(cams, key=int)
-    dets = [read_detections(DATA / "shelf" / "detection" / f"{n}.txt", cams[n].width, cams[n].height)[:FRAMES]
-            for n in names]
-    seq, wall_s, cpu_s = run_pipeline(dets, ViewGeometry.from_cameras([cams[n] for n in names]))
-    joints, frame, track = shelf_predictions(seq, "ears")
-    assert joints.shape[1:] == (14, 3) and frame.min() >= FIRST_FRAME and frame.max() < FIRST_FRAME + FRAMES
-    gt = np.load(DATA / "shelf_gt_frames300_600_mm.npz")
-    result = shelf_pcp(group_by_frame(joints, frame, gt["frames"][:FRAMES]), gt["gt"][:, :FRAMES])
-    assert result.recall == 1.0
-    assert result.per_actor[0] > 97.0 and result.average > 95.0      # actors 1 and 3 are in these frames
-    assert len(np.unique(track[frame == FIRST_FRAME])) == len(track[frame == FIRST_FRAME])
+def test_full_shelf_pcp_is_the_readme_figure(tmp_path, capsys):
     out = tmp_path / "sub" / "pred.npz"
-    write_npz(out, joints=joints, frame=frame, track=track)
+    result = shelf.main(["--out", str(out)])
+    assert result["frames"] == 301 and result["scorer_check"]["ok"]
+    assert result["ours"]["pcp_average"] == pytest.approx(readme_shelf_average(), abs=0.05)
+    assert result["ours"]["pcp_average"] == pytest.approx(97.92, abs=0.05)   # and the README says 97.92
+    assert result["ours"]["recall@500"] == 1.0
+    assert result["fps"] > 0 and result["fps_spread"]["n"] == 1
+    assert result["peer_speed"]["label"] == "measured once on this machine type, not in this run"
+    back = np.load(out)
+    assert sorted(back.files) == ["frame", "joints", "track"] and list(tmp_path.glob("sub/*.tmp*")) == []
+    assert back["joints"].shape[1:] == (14, 3)
+    assert back["frame"].min() >= FIRST_FRAME and back["frame"].max() < FIRST_FRAME + 301
+    for f in np.unique(back["frame"]):           # one prediction per track and frame
+        tracks = back["track"][back["frame"] == f]
+        assert len(np.unique(tracks)) == len(tracks)
+
+
+def test_whole_process_figures_are_spreads_against_the_labelled_peer(monkeypatch, caplog):
+    runs = {"wall_s": [4.0, 5.0, 6.0], "cpu_s": [3.5, 4.5, 5.5],
+            "results": [{"frames": 301, "fps": fps, "parse_s": 0.4, "score_s": 0.1,
+                         "ours": {"pcp_average": 97.92}, "peer_4da": {"pcp_average": 97.92}} for fps in (90, 100, 110)]}
+    monkeypatch.setattr(shelf, "whole_processes", lambda n, argv: runs)
+    with caplog.at_level("INFO"):
+        result = shelf.main(["--processes", "3", "--data", str(Path(__file__).parent)])
+    assert result["whole_process_wall_s"] == {"min": 4.0, "median": 5.0, "max": 6.0, "n": 3}
+    assert result["per_frame_fps"]["median"] == 100
+    ratio = result["peer_whole_process_ratio"]
+    assert ratio["median"] == round(shelf.PEER_WHOLE_PROCESS_S / 5.0, 2) and ratio["min"] < ratio["max"]
+    assert result["peer_label"] == "measured once on this machine type, not in this run"
+    assert "not in this run" in caplog.text
+
+
+def test_write_npz_leaves_no_temporary_file(tmp_path):
+    out = tmp_path / "sub" / "pred.npz"
+    write_npz(out, joints=np.zeros((2, 14, 3)), frame=np.array([300, 301]), track=np.array([0, 1]))
     back = np.load(out)
     assert sorted(back.files) == ["frame", "joints", "track"] and list(tmp_path.glob("sub/*.tmp*")) == []
