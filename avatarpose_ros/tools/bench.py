@@ -122,7 +122,7 @@ def end_to_end_latencies(sent: list[dict], received: list[dict], window: int) ->
             "windows_incomplete": len(windows) - len(done), "windows": windows}
 
 
-def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: int) -> dict:
+def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: int, idle_exit: float = 5.0) -> dict:
     """One live run on loopback DDS domain `domain`: player, refiner and subscriber as three processes."""
     from avatarpose_ros.transports.dds_wire import LOOPBACK_XML
     (work / "dds.xml").write_text(LOOPBACK_XML)
@@ -135,7 +135,7 @@ def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: i
                                "--timeout", "600"], env=env, stdout=received_file, text=True)
     refiner = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--dds", *common, "--cameras",
                                 "cam0,cam1,cam2,cam3", "--window", str(window), "--stride", str(window),
-                                "--sensor-qos", "reliable", "--preset", preset, "--idle-exit", "5",
+                                "--sensor-qos", "reliable", "--preset", preset, "--idle-exit", str(idle_exit),
                                 "--duration", "600"], env=env, stderr=subprocess.PIPE, text=True)
     log_lines: list[str] = []
     matched = threading.Event()
@@ -179,6 +179,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="init presets of the live runs, comma-separated (joints: no SMPL fit)")
     p.add_argument("--loops", type=int, default=10, help="passes of the 16-frame bag in each live run")
     p.add_argument("--window", type=int, default=4, help="frames per window (and stride) of the live runs")
+    p.add_argument("--idle-exit", type=float, default=5.0,
+                   help="seconds without input after which the live refiner finishes (after the last pass)")
     p.add_argument("--domain", type=int, default=150 + os.getpid() % 40,
                    help="DDS domain id of the first live run; each further run takes the next")
     args = p.parse_args(argv)
@@ -194,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.skip_dds:
             result["live_dds"] = {}
             for k, preset in enumerate(args.live_presets.split(",")):
-                live = _live(args.bag, Path(tmp), args.domain + k, preset, args.loops, args.window)
+                live = _live(args.bag, Path(tmp), args.domain + k, preset, args.loops, args.window, args.idle_exit)
                 lat = live["latency_ms"]
                 print(f"live, preset {preset}: end to end p50 {lat['p50']} ms, p99 {lat['p99']} ms, max {lat['max']} ms "
                       f"over {lat['n']} windows of {args.window} frames ({live['dropped_windows']} of {live['windows_in']} "
