@@ -75,3 +75,13 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
     assert read_back.mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
     assert replay.scores["init"].mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
 
+
+def test_init_mpjpe_is_the_readme_figure(replay):
+    """The README's sample-bag MPJPE (init stage, default preset, `refiner --bag`) holds within 1 mm."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    row = next(line for line in readme.splitlines() if line.startswith("| sample bag replay"))
+    figure_mm = float(re.search(r"MPJPE ([0-9.]+) mm", row).group(1))
+    assert replay.scores["init"].mpjpe_m * 1e3 == pytest.approx(figure_mm, abs=1.0)
