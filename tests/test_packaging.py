@@ -51,3 +51,21 @@ def test_colcon_build_installs_refiner_where_ros2_run_looks(tmp_path):
                               env=env, timeout=120)
     assert help_run.returncode == 0, help_run.stderr
     assert "--bag" in help_run.stdout
+
+
+def test_shipped_code_never_reaches_into_tests():
+    """tests/ is not installed: shipped modules must neither extend sys.path nor import a test module."""
+    import ast
+
+    for package in ("avatarpose_core", "avatarpose_ros"):
+        for path in sorted((REPO / package).rglob("*.py")):
+            tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", "") == "sys":
+                    raise AssertionError(f"{path.relative_to(REPO)}:{node.lineno} touches sys.path")
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                         else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                for name in names:
+                    top = name.split(".")[0]
+                    assert top != "tests" and not top.startswith(("test_", "conftest", "ros_")), \
+                        f"{path.relative_to(REPO)}:{node.lineno} imports {name}"
