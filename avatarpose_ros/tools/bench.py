@@ -112,7 +112,8 @@ def end_to_end_latencies(sent: list[dict], received: list[dict], window: int) ->
             windows.append({"window": int(status["window"]), "last_frame_ns": end, "complete": complete,
                             "end_to_end_ms": (max(out_at[st] for st in stamps) - last_input[end]) / 1e6
                             if complete else None,
-                            "refiner_ms": float(status["latency_ms"]), "stage_ms": float(status["stage_init_ms"]),
+                            "refiner_ms": float(status["latency_ms"]),
+                            "stage_ms": float(status.get("stage_init_ms", "nan")),
                             "queued_ms": float(status["queued_ms"])})
     done = [w for w in windows if w["complete"]]
     return {"latency_ms": _percentiles([w["end_to_end_ms"] for w in done]),
