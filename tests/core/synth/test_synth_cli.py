@@ -1,4 +1,5 @@
 """`python -m avatarpose_core.synth`, run in-process and as a process (killed mid-render)."""
+import json
 import os
 import signal
 import subprocess
