@@ -5,7 +5,8 @@ For each scene (`avatarpose_core.synth.scene.make_scene`: the procedural contact
 keypoints three ways: tracking + triangulation only, + SMPL fitted to the 3D joints, + the paper's "SMPL
 fitted to 2D" baseline. Each is scored against the scene's ground-truth keypoints in the detector's joint
 set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP (body limbs: the face and toe bones
-are left out), AP@50, recall, PCK@50 mm.
+are left out), AP@50, recall, PCK@50 mm; the SMPL fits also by the volume their people's meshes share
+(cm^3 per frame, `metrics.people_shared_volume`).
 
     python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,18_01.bvh+19_01.bvh,...]
 """
@@ -22,7 +23,7 @@ import torch
 
 from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
-from avatarpose_core.metrics import evaluate_frames
+from avatarpose_core.metrics import evaluate_frames, people_shared_volume
 from avatarpose_core.shared_data import SHARED_DATA
 
 log = logging.getLogger(__name__)
@@ -65,6 +66,8 @@ def run_scene(config, body_model) -> dict:
         t0 = time.perf_counter()
         out = init.process_window(capture.frames)
         result[name] = {**score(out, capture), "seconds": round(time.perf_counter() - t0, 2)}
+        if options["fit_smpl"]:   # meshes exist only for the SMPL fits
+            result[name]["penetration_cm3"] = round(people_shared_volume(body_model, out), 2)
         log.info("%-18s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  recall %.3f  (%.1f s)", capture.motion_name,
                  name, result[name]["mpjpe"], result[name]["pcp"], result[name]["ap@50"], result[name]["recall"],
                  result[name]["seconds"])
@@ -108,7 +111,8 @@ def main(argv: list[str] | None = None) -> dict:
                                       motion=scene_motion(scene), seed=args.seed), body_model)
                for scene in args.scenes.split(",")]
     summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
-                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50")} for name in VARIANTS}
+                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "penetration_cm3") if k in results[0][name]}
+               for name in VARIANTS}
     out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
     print(json.dumps(out))
     return out
