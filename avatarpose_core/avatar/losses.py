@@ -24,16 +24,19 @@ def huber_rgb(pred: torch.Tensor, target: torch.Tensor, delta: float = 0.1) -> t
     return F.huber_loss(pred, target, delta=delta)
 
 
-def opacity_loss(opacity: torch.Tensor, mask: torch.Tensor, kind: str = "mse", eps: float = 1e-4) -> torch.Tensor:
+def opacity_loss(opacity: torch.Tensor, mask: torch.Tensor, kind: str = "mse", eps: float = 1e-4,
+                 floor: float | None = None) -> torch.Tensor:
     """Rendered opacity (R,) against the (union) foreground mask (R,) in {0, 1}.
 
     kind "mse": mean (alpha - mask)^2; "bce": binary cross-entropy on the probabilities (clamped to
-    [eps, 1 - eps]).
+    [floor or eps, 1 - eps]). A `floor` (e.g. 0.05) makes mask pixels that no avatar reaches give no
+    gradient: in pose refinement they are out of reach (beyond the avatars' shell) or another person's,
+    and their unbounded -log(alpha) would otherwise steer every step.
     """
     if kind == "mse":
         return ((opacity - mask) ** 2).mean()
     if kind == "bce":
-        return F.binary_cross_entropy(opacity.clamp(eps, 1.0 - eps), mask)
+        return F.binary_cross_entropy(opacity.clamp(eps if floor is None else floor, 1.0 - eps), mask)
     raise ValueError(f"opacity_loss: kind must be 'mse' or 'bce', got {kind!r}")
 
 

@@ -34,6 +34,7 @@ class PoseLossWeights:
 
     rgb: float = 10.0
     silhouette: float = 0.05
+    silhouette_floor: float | None = None
     pose_reg: float = 0.05
     angle_prior: float = 1e-2
     smooth_velocity: float = 0.1

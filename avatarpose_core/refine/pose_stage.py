@@ -87,7 +87,7 @@ class PoseStage:
             target = view.rgb[pix] * mask[:, None] + background * (1.0 - mask[:, None])
             terms["rgb"] = w.rgb * losses.huber_rgb(out.rgb, target)
         if w.silhouette > 0:
-            terms["silhouette"] = w.silhouette * losses.opacity_loss(out.opacity, mask, "bce")
+            terms["silhouette"] = w.silhouette * losses.opacity_loss(out.opacity, mask, "bce", floor=w.silhouette_floor)
         if collision and len(avatars) > 1:
             terms["collision"] = w.collision * losses.volume_collision_loss(
                 avatars, bodies, self.config.rays.collision_points, generator=generator)
