@@ -21,6 +21,9 @@ class PoseLossWeights:
     silhouette: cross-entropy of the rendered opacity vs the union mask, at the release's weight for its
         alpha term (x0.05, applied there as a logits loss to a probability; here a true BCE). Ten times
         more made the sample handshake worse (bench.refine, cmu_handshake: 46.8 mm, 40.6 mm without it).
+    silhouette_floor: the BCE ignores mask pixels that no avatar reaches (opacity below the floor: out of
+        reach beyond the 5 cm shell, or another person's). Without it the term made the CMU handshake worse
+        than no silhouette at all (46.5 vs 42.1 mm, 8 frames); with 0.05 better (41.0 mm).
     pose_reg: L2 of the body-pose change from the initial pose (release: pose L2 x1e-3).
     angle_prior: SMPLify's exp prior on bending elbows and knees backwards (release x1e-2).
     smooth_velocity, smooth_acceleration: temporal smoothness of translation, root orientation and joint
@@ -34,7 +37,7 @@ class PoseLossWeights:
 
     rgb: float = 10.0
     silhouette: float = 0.05
-    silhouette_floor: float | None = None
+    silhouette_floor: float | None = 0.05
     pose_reg: float = 0.05
     angle_prior: float = 1e-2
     smooth_velocity: float = 0.1
