@@ -1,6 +1,6 @@
 """Avatar-guided pose refinement on synthetic close-interaction captures: does it beat its initialisation?
 
-    python -m avatarpose_core.bench.refine [--quick] [--frames 8] [--preset cpu_fast] [--out out]
+    python -m avatarpose_core.bench.refine [--quick] [--jobs 2] [--frames 8] [--preset cpu_fast] [--out out]
 
 Every capture runs with the same settings (no per-capture tuning): the three CMU two-person takes of
 ../shared/data (4 or 8 cameras; one with lens distortion and SAM-like mask errors), procedural contact
@@ -18,7 +18,9 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -159,6 +161,14 @@ def run_capture(capture: Capture, args, body_model, methods) -> dict:
     return out
 
 
+def _run_in_worker(capture: Capture, args, methods) -> dict:
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for name in ("avatarpose_core.avatar", "avatarpose_core.synth", "avatarpose_core.init", "avatarpose_core.refine"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+    return run_capture(capture, args, load_body_model(), methods)
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"captures {', '.join(QUICK)} and methods init, fit2d, ours")
@@ -168,6 +178,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--preset", default="cpu_fast")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default, every core)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="captures run in this many processes at once, one torch thread each (2 on 2 cores)")
     parser.add_argument("--out", default="out", help="folder of the picture")
     parser.add_argument("--picture", default="cmu_handshake", help="capture whose picture is written ('' none)")
     args = parser.parse_args(argv)
@@ -186,9 +198,14 @@ def main(argv: list[str] | None = None) -> dict:
     if not CMU.is_dir() and any("bvh" in m for c in CAPTURES if c.name in names for m in c.motion):
         names = [n for n in names if not n.startswith("cmu_")]
         log.warning("bench.refine: %s not found; CMU captures skipped", CMU)
-    body_model = load_body_model()
     start = time.perf_counter()
-    results = [run_capture(c, args, body_model, methods) for c in CAPTURES if c.name in names]
+    chosen = [c for c in CAPTURES if c.name in names]
+    if args.jobs > 1:   # one capture per process, one torch thread each: every core busy, same results
+        with ProcessPoolExecutor(max_workers=args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            results = list(pool.map(_run_in_worker, chosen, [args] * len(chosen), [methods] * len(chosen)))
+    else:
+        body_model = load_body_model()
+        results = [run_capture(c, args, body_model, methods) for c in chosen]
     mean = {m: {k: round(float(np.mean([r["methods"][m][k] for r in results])), 2)
                 for k in ("mpjpe", "pcp", "ap@50", "recall", "penetration_cm3", "seconds")} for m in methods}
     summary = {

@@ -30,7 +30,9 @@ class PoseLossWeights:
         angles over the window (release x1; the release never smooths root orientation, a key typo).
     collision: symmetric avatar collision at points where people meet (`losses.volume_collision_loss`;
         the release: x5e-3 on ray samples, last pose block only; see `collision_rounds`). At x5e-3 it did
-        not separate two bodies pushed 3 cm into each other within a short block; x1 does.
+        not separate two bodies pushed 3 cm into each other within a short block, x0.5 did; x1 in every
+        block pushed a clothed hugging pair apart (89 mm against 33 at init: their learned avatars, clothes
+        included, overlap where the bodies touch), so x0.2 in the last block only (bench.refine).
     shape_reg: L2 of the shape change from the initial betas.
     keypoints: reprojection of the detector's keypoints (beyond the paper; `refine.keypoints` says why).
     """
@@ -42,7 +44,7 @@ class PoseLossWeights:
     angle_prior: float = 1e-2
     smooth_velocity: float = 0.1
     smooth_acceleration: float = 1.0
-    collision: float = 1.0
+    collision: float = 0.2
     shape_reg: float = 1e-2
     keypoints: float = 10.0
 
@@ -159,7 +161,7 @@ def _cpu_fast() -> RefineConfig:
         later_avatar=replace(avatar, iterations=100, time_limit_s=None, field_init_steps=0),
         pose=PoseOptimConfig(iterations=100, lr_mlp=1e-3, lr_root=3e-3, lr_transl=2e-3, lr_shape=3e-3),
         rays=PoseRaySampling(rays_per_view=768, views_per_step=2),
-        collision_rounds=(0, 1),
+        collision_rounds=None,
     )
 
 
