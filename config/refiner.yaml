@@ -41,7 +41,7 @@ avatarpose_refiner:
     stage: init
     # Preset of the init stage: default, or joints (no SMPL fit: tracked 3D joints only, low latency).
     preset: default
-    # Preset of the refinement (stage full): cpu_fast (2 CPU cores, ~1.5 min per 16-frame window of two
+    # Preset of the refinement (stage full): cpu_fast (2 CPU cores, ~3 min per 16-frame window of two
     # people) or gpu_quality (the release's schedule sizes, for one GPU with device: cuda).
     refine_preset: cpu_fast
     # A person not seen for this many seconds (of stamps) loses their avatar (it is relearned if they return).

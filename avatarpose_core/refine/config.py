@@ -3,7 +3,8 @@
 Experiments differ by config, never by edited code: the benchmark's ablations are `RefineConfig.preset(
 name).ablation("no_colour")` and friends. Values follow the authors' release where it has one (see
 `PoseLossWeights`); the "cpu_fast" preset shortens the schedule and raises the learning rates so that a
-16-frame window of two people refines in about a minute and a half on two CPU cores.
+window of two people refines in one to three minutes on two CPU cores (8 frames: ~66 s on one thread,
+bench.refine; the 16-frame sample bag: 176 s for the whole run).
 """
 from __future__ import annotations
 
@@ -129,7 +130,7 @@ class RefineConfig:
 
     @classmethod
     def preset(cls, name: str, **overrides) -> "RefineConfig":
-        """"cpu_fast" (2 CPU cores, about a minute and a half per 8-16-frame window of two people),
+        """"cpu_fast" (2 CPU cores, one to three minutes per 8-16-frame window of two people),
         "gpu_quality" (the release's sizes, one GPU) or "preview" (one short round: a quick look)."""
         if name not in PRESETS:
             raise RefineError(f"unknown refine preset {name!r}; choose from {', '.join(sorted(PRESETS))}")
