@@ -4,7 +4,7 @@ Experiments differ by config, never by edited code: the benchmark's ablations ar
 name).ablation("no_colour")` and friends. Values follow the authors' release where it has one (see
 `PoseLossWeights`); the "cpu_fast" preset shortens the schedule and raises the learning rates so that a
 window of two people refines in one to three minutes on two CPU cores (8 frames: ~66 s on one thread,
-bench.refine; the 16-frame sample bag: 176 s for the whole run).
+bench.refine; the 16-frame sample bag: 67 s for the whole run on a quiet machine, 176 s on a busy one).
 """
 from __future__ import annotations
 
