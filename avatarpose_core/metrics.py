@@ -349,17 +349,17 @@ def people_shared_volume(body_model, frames: Sequence, voxel: float = 0.01) -> f
     from avatarpose_core.body.shared_volume import shared_volume
 
     volumes = []
-    faces = body_model.faces.cpu().numpy() if hasattr(body_model.faces, "cpu") else np.asarray(body_model.faces)
-    dev = next((getattr(body_model, n).device for n in ("v_template",) if hasattr(body_model, n)), "cpu")
+    device = body_model.v_template.device
     for frame in frames:
         people = frame.people
         if len(people) < 2:
             volumes.append(0.0)
             continue
-        def stack(attr, size=None):
-            return torch.as_tensor(np.stack([getattr(p, attr)[:size] for p in people]), dtype=torch.float32, device=dev)
+        params = {name: torch.as_tensor(np.stack([getattr(p, name)[:size] for p in people]), dtype=torch.float32,
+                                        device=device)
+                  for name, size in (("betas", body_model.num_betas), ("global_orient", None), ("body_pose", None),
+                                     ("transl", None))}
         with torch.no_grad():
-            out = body_model(betas=stack("betas", body_model.num_betas), global_orient=stack("global_orient"),
-                             body_pose=stack("body_pose"), transl=stack("transl"))
-        volumes.append(shared_volume(out.vertices.cpu().double().numpy(), faces, voxel))
+            vertices = body_model(**params).vertices
+        volumes.append(shared_volume(vertices, body_model.faces, voxel))
     return float(np.mean(volumes)) if volumes else 0.0

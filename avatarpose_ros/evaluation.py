@@ -72,13 +72,12 @@ def score_against_ground_truth(results: list[PeopleFrame], truth: dict[int, Peop
                             all_found, how)
 
 
-def mean_shared_volume(results: list[PeopleFrame], config) -> float | None:
+def mean_shared_volume(results: list[PeopleFrame], body_model) -> float | None:
     """Mean volume (cm^3) shared by different people's meshes per frame (core metric), or None when the
     people carry no SMPL parameters (the `joints` preset)."""
     people = [p for frame in results for p in frame.people]
     if not people or not any(np.any(p.body_pose) or np.any(p.betas) for p in people):
         return None
-    from avatarpose_core.body import load_body_model
     from avatarpose_core.metrics import people_shared_volume
 
-    return people_shared_volume(load_body_model(config.body_model or None), results)
+    return people_shared_volume(body_model, results)

@@ -150,14 +150,9 @@ def run_capture(capture: Capture, args, body_model, methods) -> dict:
             png = picture(Path(args.out) / f"refine_{capture.name}.png", scene, init, result.people, result,
                           body_model, refiner.renderer)
             out["picture"] = str(png)
-        r = out["methods"][method]
+    for method, r in out["methods"].items():
         log.info("%-22s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  shared %6.1f cm3  %5.1f s", capture.name, method,
                  r["mpjpe"], r["pcp"], r["ap@50"], r["penetration_cm3"], r["seconds"])
-    for method in ("init", "fit2d"):
-        if method in out["methods"]:
-            r = out["methods"][method]
-            log.info("%-22s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  shared %6.1f cm3  %5.1f s", capture.name,
-                     method, r["mpjpe"], r["pcp"], r["ap@50"], r["penetration_cm3"], r["seconds"])
     return out
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
+import numpy as np
 from tqdm import tqdm
 
 from avatarpose_core.people import PeopleFrame
@@ -163,9 +164,13 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                 bar.update(pipeline.stats.frames - bar.n)
         run.results = pipeline.results or []
         _fill_counts(run, pipeline)
+        body_model = None   # loaded once, only where some stage fitted SMPL people
         for stage, frames in (pipeline.stage_results or {config.stage: run.results}).items():
             run.scores[stage] = score_against_ground_truth(frames, truth, int(config.slop * 1e9))
-            run.penetration[stage] = mean_shared_volume(frames, config)
+            if body_model is None and any(np.any(p.body_pose) for f in frames for p in f.people):
+                from avatarpose_core.body import load_body_model
+                body_model = load_body_model(config.body_model or None)
+            run.penetration[stage] = mean_shared_volume(frames, body_model) if body_model is not None else None
         run.picture = write_picture(picture, pipeline)
         for key, count in pipeline.assembler.problems.items():
             run.warnings.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")
