@@ -38,7 +38,7 @@ class RefinerConfig:
         preset: name of the init stage's preset ("default", "joints").
         refine_preset: the refinement's preset ("cpu_fast": 2 CPU cores; "gpu_quality": one GPU).
         avatar_timeout: seconds (of stamps) after which a person not seen loses their kept avatar.
-        seed: seed of the refinement (runs are deterministic for a fixed seed).
+        seed: seed of the refinement (runs repeat exactly for a fixed seed on one torch thread).
         progress: progress bars of the long work (avatar learning, pose refinement).
         body_model: path of a SMPL model file; empty: the bundled open model.
         device: torch device of the stages ("cpu", "cuda").

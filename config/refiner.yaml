@@ -46,7 +46,7 @@ avatarpose_refiner:
     refine_preset: cpu_fast
     # A person not seen for this many seconds (of stamps) loses their avatar (it is relearned if they return).
     avatar_timeout: 5.0
-    # Seed of the refinement: the same input and seed give the same output.
+    # Seed of the refinement: the same input and seed give the same output (exactly so on one torch thread).
     seed: 0
     # Progress bars of avatar learning and pose refinement (bag runs).
     progress: false
