@@ -115,3 +115,36 @@ def test_the_same_seed_gives_the_same_poses(capture, model):
     torch.manual_seed(123)
     Refiner(model, config).refine(capture.frames[:1], capture.ground_truth[:1], progress=False)
     assert torch.equal(torch.rand(1), expected)          # the caller's RNG stream is left as it was
+
+
+@pytest.mark.parametrize("term", ["rgb", "silhouette"])
+def test_colour_and_silhouette_pull_a_shifted_person_back(capture, model, term):
+    """Avatars learned on the true poses; person 0 shifted 3 cm: the term's gradient w.r.t. the shift
+    points back (over every mask and edge pixel of frame 0's views, so the direction is not noise)."""
+    from avatarpose_core.avatar.views import build_views
+    from avatarpose_core.refine.parameters import PoseParameters
+    from avatarpose_core.refine.pose_stage import PoseStage, posed_frame
+    from avatarpose_core.refine.rays import pose_views
+
+    config = RefineConfig.preset("preview")
+    refiner = Refiner(model, config)
+    avatars: dict = {}
+    refiner._avatar_block(avatars, capture.frames, capture.ground_truth, [0, 1], 0, False)
+    params = PoseParameters(*refiner._initial_tensors(capture.ground_truth, [0, 1]), config.pose)
+    shift = torch.tensor([0.03, -0.02, 0.0])
+    with torch.no_grad():
+        params.transl_delta[0, 0] = shift
+    stage = PoseStage(model, refiner.renderer, replace(config, losses=replace(
+        config.losses, rgb=10.0 if term == "rgb" else 0.0, silhouette=1.0 if term == "silhouette" else 0.0)))
+    views = [pv for pv in pose_views(build_views(capture.frames[:1]), 4)]
+    poses = params()
+    bodies = posed_frame(model, poses, 0, avatars[0].deformer.config.hip_angle)
+    total = 0.0
+    for pv in views:
+        all_rays = replace(config.rays, rays_per_view=4 * (pv.inside.numel() + pv.edge.numel()))
+        stage.config = replace(stage.config, rays=all_rays)
+        total = total + stage.image_terms(pv, [avatars[0], avatars[1]], bodies, False,
+                                          torch.Generator().manual_seed(0))[term]
+    total.backward()
+    grad = params.transl_delta.grad[0, 0]
+    assert float(grad @ shift) > 0          # descending moves person 0 back towards the truth
