@@ -26,6 +26,9 @@ setup(
         (f"share/{PACKAGE}/launch", files("launch/*.launch.py")),
         (f"share/{PACKAGE}/config", files("config/*")),
         ("share/avatarpose_msgs/msg", glob("msg_defs/avatarpose_msgs/msg/*.msg")),
+        # copies of ROS4HRI's hri_msgs definitions for decoding (msg_defs/hri_msgs/NOTICE); never share/hri_msgs
+        ("share/avatarpose_ros/hri_msgs/msg", glob("msg_defs/hri_msgs/msg/*.msg")),
+        ("share/avatarpose_ros/hri_msgs", ["msg_defs/hri_msgs/NOTICE"]),
     ],
     install_requires=[
         "numpy>=1.24",
