@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     cfg.add_argument("--offline", action="store_true", default=None, help="the whole bag as one window")
     cfg.add_argument("--slop", type=float, default=None, help="synchronisation slop, seconds")
     cfg.add_argument("--calibration", default=None, help="OpenCV intri.yml/extri.yml folder instead of camera_info+TF")
+    cfg.add_argument("--keypoints-source", choices=("avatarpose", "hri"), default=None,
+                     help="2D keypoints from our PersonKeypoints2DArray (default) or from ROS4HRI body detectors "
+                     "(hri_msgs/Skeleton2D per body, REP-155 topics per camera namespace; docs/ros.md)")
     cfg.add_argument("--people-in", dest="people_in_topic", default=None,
                      help="an upstream tracker's SMPLPersonArray topic, used instead of keypoints")
     cfg.add_argument("--body-model", default=None, help="SMPL model file (default: the bundled open model)")
@@ -86,7 +89,8 @@ def load_config(args: argparse.Namespace) -> RefinerConfig:
                         progress=None if args.no_progress else (True if args.stage == "full" else None),
                         cameras=args.cameras, window=args.window,
                         stride=args.stride, offline=args.offline, slop=args.slop, calibration=args.calibration,
-                        people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device,
+                        people_in_topic=args.people_in_topic, keypoints_source=args.keypoints_source,
+                        body_model=args.body_model, device=args.device,
                         sensor_qos=args.sensor_qos)
 
 

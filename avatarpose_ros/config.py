@@ -15,6 +15,9 @@ import yaml
 from .errors import RefinerError
 
 STAGES = ("init", "full")
+KEYPOINTS_SOURCES = ("avatarpose", "hri")
+#: keypoints_topic of each keypoints_source when left at its default: our array, or REP-155's tracked list.
+DEFAULT_KEYPOINTS_TOPICS = {"avatarpose": "keypoints", "hri": "humans/bodies/tracked"}
 
 
 @dataclass
@@ -27,6 +30,10 @@ class RefinerConfig:
         image_topic, mask_topic, keypoints_topic, camera_info_topic: per-camera topic names, relative to the
             camera namespace (an image topic ending in "compressed" carries sensor_msgs/CompressedImage).
         use_images, use_masks: subscribe to images / masks (keypoints alone suffice for the init stage).
+        keypoints_source: "avatarpose" (our PersonKeypoints2DArray on keypoints_topic) or "hri" (a ROS4HRI /
+            REP-155 body detector per camera: hri_msgs/IdsList on keypoints_topic, default
+            `humans/bodies/tracked`, and one hri_msgs/Skeleton2D per body on `humans/bodies/<id>/skeleton2d`
+            beside it; docs/ros.md).
         people_in_topic: an upstream tracker's SMPLPersonArray, used instead of keypoints when set.
         calibration: an OpenCV intri.yml/extri.yml folder to use instead of camera_info + /tf_static.
         window: synchronised frames per processing window; stride: frames the window slides by (<= window).
@@ -58,6 +65,7 @@ class RefinerConfig:
     camera_info_topic: str = "camera_info"
     use_images: bool = True
     use_masks: bool = True
+    keypoints_source: str = "avatarpose"
     people_in_topic: str = ""
     calibration: str = ""
     window: int = 16
@@ -91,6 +99,11 @@ class RefinerConfig:
             raise RefinerError(f"slop must be > 0 seconds (message_filters never matches at 0), got {self.slop}")
         if self.queue_size < 1 or self.work_queue < 1:
             raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
+        if self.keypoints_source not in KEYPOINTS_SOURCES:
+            raise RefinerError(f"keypoints_source must be one of {', '.join(KEYPOINTS_SOURCES)}, "
+                               f"got {self.keypoints_source!r}")
+        if self.keypoints_topic in DEFAULT_KEYPOINTS_TOPICS.values():  # a default follows the source
+            self.keypoints_topic = DEFAULT_KEYPOINTS_TOPICS[self.keypoints_source]
         if self.sensor_qos not in ("sensor_data", "reliable"):
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.avatar_timeout <= 0:

@@ -122,8 +122,10 @@ class Calibration:
 class FrameAssembler:
     """Synchronised message sets -> MultiViewFrame (and upstream PeopleFrame when people come in)."""
 
-    def __init__(self, streams: dict[str, CameraStreams], calibration: Calibration, people_in_topic: str = ""):
+    def __init__(self, streams: dict[str, CameraStreams], calibration: Calibration, people_in_topic: str = "",
+                 hri=None):
         self.streams = streams
+        self.hri = hri  # an HriCollector when keypoints come from ROS4HRI body detectors
         self.calibration = calibration
         self.people_in_topic = people_in_topic
         self.problems: Counter[str] = Counter()  # "topic: what" -> occurrences
@@ -150,7 +152,8 @@ class FrameAssembler:
             keypoints = []
             if st.keypoints and st.keypoints in members:
                 try:
-                    keypoints = keypoints_from_msg(members[st.keypoints], topic=st.keypoints)
+                    keypoints = (self._hri_keypoints(st, camera, members[st.keypoints]) if self.hri is not None
+                                 else keypoints_from_msg(members[st.keypoints], topic=st.keypoints))
                 except RosMsgError as exc:
                     self._problem(f"{st.keypoints}: bad", f"{exc}; that view's keypoints are skipped")
             views[name] = ViewFrame(camera=camera, image=image, mask=mask, keypoints=keypoints)
@@ -161,6 +164,12 @@ class FrameAssembler:
             except RosMsgError as exc:
                 self._problem(f"{self.people_in_topic}: bad", str(exc))
         return MultiViewFrame(index=index, stamp_ns=stamp_ns, views=views), people
+
+    def _hri_keypoints(self, st: CameraStreams, camera: Camera, bodies):
+        if bodies.missing:
+            self._problem(f"{st.keypoints}: bodies missing", f"topic {st.keypoints}: no Skeleton2D came for "
+                          f"tracked bodies {', '.join(bodies.missing)}; that view goes on without them")
+        return self.hri.keypoints(st.camera, bodies, camera.width, camera.height)
 
     def _image(self, st: CameraStreams, camera: Camera, msg):
         if msg is None:

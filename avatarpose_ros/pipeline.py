@@ -24,6 +24,7 @@ from avatarpose_core.rosmsg import stamp_ns as header_stamp
 
 from .config import RefinerConfig
 from .errors import RefinerError
+from .hri_inputs import IDS_LIST_TYPE, SKELETON_2D_TYPE, HriBodies, HriCollector
 from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Calibration, CameraStreams,
                      FrameAssembler, camera_streams)
 from .outputs import OutputPublisher, Sink
@@ -93,7 +94,10 @@ class RefinerPipeline:
         self.stages = build_stages(config)  # an unavailable stage fails here, before any input is read
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
-        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic)
+        #: ROS4HRI body detectors' messages gathered per camera image (keypoints_source "hri"), else None
+        self.hri = (HriCollector({c: st.keypoints for c, st in self.streams.items() if st.keypoints})
+                    if config.keypoints_source == "hri" else None)
+        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic, hri=self.hri)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
         self.windower = Windower(config.window, config.stride, config.offline)
         self.worker = Worker(self._process, config.work_queue, threaded=threaded)
@@ -121,7 +125,8 @@ class RefinerPipeline:
         from avatarpose_core.rosmsg import get_typestore
         from avatarpose_core.rosmsg.defaults import new_message
         store = typestore or get_typestore()
-        for msgtype in {*self.subscriptions().values(), *(t.msgtype for t in self.outputs.topics.values())}:
+        for msgtype in {*self.subscriptions().values(), *(t.msgtype for t in self.outputs.topics.values()),
+                        *([SKELETON_2D_TYPE] if self.hri else [])}:
             store.deserialize_cdr(store.serialize_cdr(new_message(store, msgtype), msgtype), msgtype)
 
     # -- what to subscribe to -----------------------------------------------------------------------
@@ -130,7 +135,7 @@ class RefinerPipeline:
         subs = {"/tf_static": TF_TYPE} if not self.config.calibration else {}
         for st in self.streams.values():
             if st.keypoints:
-                subs[st.keypoints] = KEYPOINTS_TYPE
+                subs[st.keypoints] = IDS_LIST_TYPE if self.hri else KEYPOINTS_TYPE
             for topic in (st.image, st.mask):
                 if topic:
                     subs[topic] = st.image_type if topic == st.image else "sensor_msgs/msg/Image"
@@ -139,6 +144,13 @@ class RefinerPipeline:
         if self.config.people_in_topic:
             subs[self.config.people_in_topic] = PEOPLE_TYPE
         return subs
+
+    def input_topics(self, available) -> list[str]:
+        """The topics among `available` (a bag's) this pipeline reads: `subscriptions()` and, with ROS4HRI
+        input, every body's Skeleton2D topic (their names carry the body ids, so they are not known before)."""
+        subs = self.subscriptions()
+        extra = self.hri.skeleton_topics(available) if self.hri else []
+        return [t for t in available if t in subs] + extra
 
     def _synced_topics(self, cameras: list[str] | None = None) -> list[str]:
         topics = [t for c in (cameras if cameras is not None else self.config.cameras) for t in self.streams[c].synced]
@@ -159,6 +171,10 @@ class RefinerPipeline:
             return
         if topic in self._info_camera:
             self.calibration.add_camera_info(self._info_camera[topic], msg)
+            return
+        if self.hri is not None and not isinstance(msg, HriBodies) and self.hri.handles(topic):
+            for tracked_topic, bodies in self.hri.feed(topic, msg):  # an image's bodies, once all are in
+                self.feed(tracked_topic, bodies)
             return
         camera = self._topic_camera.get(topic)
         if camera is None and topic != self.config.people_in_topic:

@@ -18,6 +18,11 @@ avatarpose_refiner:
     # Subscribe to images / masks (keypoints alone suffice for the init stage; images feed the overlay).
     use_images: true
     use_masks: true
+    # Where the 2D keypoints come from: avatarpose (avatarpose_msgs/PersonKeypoints2DArray on
+    # <ns>/keypoints_topic) or hri (a ROS4HRI / REP-155 body detector per camera: hri_msgs/IdsList on
+    # <ns>/humans/bodies/tracked and hri_msgs/Skeleton2D on <ns>/humans/bodies/<body_id>/skeleton2d;
+    # keypoints_topic then defaults to humans/bodies/tracked). docs/ros.md has the wiring.
+    keypoints_source: avatarpose
     # An upstream tracker's avatarpose_msgs/SMPLPersonArray topic, used instead of keypoints ("" = off).
     people_in_topic: ""
     # An OpenCV calibration folder (intri.yml, extri.yml) instead of camera_info + /tf_static ("" = off).

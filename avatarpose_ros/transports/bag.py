@@ -133,7 +133,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
             from ..topics import output_topics
             for out in output_topics(config).values():
                 writer.add_topic(out.topic, out.msgtype, qos=out.qos)
-            inputs = [t for t in pipeline.subscriptions() if t in topics]
+            inputs = pipeline.input_topics(topics)
             copied = _add_copied_topics(writer, topics, store) if copy_inputs else set()
             wanted = sorted(set(inputs) | copied | ({GROUND_TRUTH_TOPIC} & set(topics)))
             truth: dict[int, PeopleFrame] = {}
