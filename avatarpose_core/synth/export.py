@@ -142,35 +142,10 @@ def write_folder(capture: SynthCapture, out_dir: str | Path) -> Path:
 
 def write_bag(capture: SynthCapture, bag_path: str | Path, *, storage: str = "mcap") -> Path:
     """Write the capture as a rosbag2 bag (topics in the module docstring); returns the bag folder."""
-    from avatarpose_core.rosmsg import BagWriter, get_typestore
-    from avatarpose_core.rosmsg.cameras import camera_to_camera_info, cameras_to_tf_static, optical_frame
-    from avatarpose_core.rosmsg.images import mask_to_image, rgb_to_image
-    from avatarpose_core.rosmsg.keypoints import keypoints_to_msg
-    from avatarpose_core.rosmsg.people import people_to_msg
-
-    store = get_typestore("humble")
+    from avatarpose_core.rosmsg.capture_bag import write_capture_bag
 
     def write(path: Path) -> None:
-        first = capture.frames[0].stamp_ns
-        with BagWriter(path, storage=storage, typestore=store) as bag:
-            bag.add_topic("/tf_static", "tf2_msgs/msg/TFMessage")
-            for name in capture.cameras:
-                bag.add_topic(f"/{name}/image_raw", "sensor_msgs/msg/Image")
-                bag.add_topic(f"/{name}/mask", "sensor_msgs/msg/Image")
-                bag.add_topic(f"/{name}/camera_info", "sensor_msgs/msg/CameraInfo")
-                bag.add_topic(f"/{name}/keypoints", "avatarpose_msgs/msg/PersonKeypoints2DArray")
-            bag.add_topic("/groundtruth/people", "avatarpose_msgs/msg/SMPLPersonArray")
-            bag.write("/tf_static", first, cameras_to_tf_static(capture.cameras, "world", first, typestore=store))
-            for frame, truth in zip(capture.frames, capture.ground_truth):
-                stamp = frame.stamp_ns
-                for name, view in frame.views.items():
-                    cam, fid = view.camera, optical_frame(name)
-                    bag.write(f"/{name}/image_raw", stamp, rgb_to_image(view.image, stamp, fid, typestore=store))
-                    bag.write(f"/{name}/mask", stamp, mask_to_image(view.mask, stamp, fid, typestore=store))
-                    bag.write(f"/{name}/camera_info", stamp, camera_to_camera_info(cam, stamp, typestore=store))
-                    bag.write(f"/{name}/keypoints", stamp, keypoints_to_msg(
-                        view.keypoints, stamp, fid, cam.width, cam.height, skeleton=capture.skeleton,
-                        typestore=store))
-                bag.write("/groundtruth/people", stamp, people_to_msg(truth, "world", typestore=store))
+        write_capture_bag(path, capture.cameras, capture.frames, skeleton=capture.skeleton,
+                          ground_truth=capture.ground_truth, storage=storage)
 
     return _atomic(Path(bag_path), write)
