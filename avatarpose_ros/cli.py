@@ -5,6 +5,7 @@
     refiner                                          the rclpy node (when ROS 2 is sourced)
     refiner play BAG [--domain N]                    publish a bag's topics over DDS at its rate
     refiner listen [--domain N]                      print what the refiner publishes over DDS
+    refiner import FOLDER --out BAG                  a recording folder (EasyMocap, 4D Association) -> a bag
 """
 from __future__ import annotations
 
@@ -30,10 +31,16 @@ transports:
 tools:
   refiner play BAG [--domain N] [--rate R]   publish a bag over DDS at its recorded rate (like ros2 bag play)
   refiner listen [--domain N] [--count N]    print the refiner's outputs received over DDS
+  refiner import FOLDER --out BAG [--format auto|easymocap|4da] [--fps F]
+                                             import a recording folder into a capture bag (docs/ros.md)
 outputs: /avatarpose/people (avatarpose_msgs/SMPLPersonArray), /avatarpose/markers (visualization_msgs/
   MarkerArray), /tf (body_<id>, REP-155), /avatarpose/overlay (sensor_msgs/Image), /diagnostics.
   View them in Foxglove (config/foxglove_layout.json) or RViz (config/avatarpose.rviz); docs/ros.md.
 """
+
+
+#: `refiner <tool> ...` subcommands -> their module in avatarpose_ros/tools
+TOOLS = {"play": "play_bag", "listen": "listen", "import": "import_folder"}
 
 
 def _cameras(text: str) -> list[str]:
@@ -137,8 +144,8 @@ def _interrupt(signum, _frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     signal.signal(signal.SIGTERM, _interrupt)
-    if argv and argv[0] in ("play", "listen"):
-        module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
+    if argv and argv[0] in TOOLS:
+        module = importlib.import_module(f".tools.{TOOLS[argv[0]]}", __package__)
         return module.main(argv[1:])
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []  # rclpy's, for the node
     args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
