@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from avatarpose_core.capture import PersonKeypoints2D
 from avatarpose_core.rosmsg import stamp_ns
-from avatarpose_core.rosmsg.hri import body_id_of, skeleton_to_keypoints
+from avatarpose_core.rosmsg.hri import body_id_of, body_topic, skeleton_to_keypoints
 from avatarpose_core.rosmsg.typestore import HRI_IDS_LIST, HRI_SKELETON_2D
 
 log = logging.getLogger(__name__)
@@ -51,9 +51,12 @@ class HriCollector:
     Args:
         tracked_topics: camera -> its IdsList topic (e.g. "/cam0/humans/bodies/tracked"); the bodies'
             Skeleton2D topics are looked for beside it.
+        on_new_body: called with a body's Skeleton2D topic the first time a tracked list names the body, so
+            live transports can subscribe to it (its name carries the id: it cannot be known before).
     """
 
-    def __init__(self, tracked_topics: dict[str, str]):
+    def __init__(self, tracked_topics: dict[str, str], on_new_body=None):
+        self.on_new_body = on_new_body
         self.tracked = {topic: camera for camera, topic in tracked_topics.items()}
         self.bodies_ns = {camera: topic.rsplit("/", 1)[0] for camera, topic in tracked_topics.items()}
         self.dropped: Counter[str] = Counter()   # "camera: why" -> skeletons or lists dropped
@@ -91,9 +94,18 @@ class HriCollector:
             entry = self._open[camera].setdefault(stamp, _Open())
             if body is None:
                 entry.ids, entry.header = [str(i) for i in msg.ids], msg.header
+                self._announce(camera, entry.ids)
             else:
                 entry.bodies[body] = msg
             return self._ready(camera)
+
+    def _announce(self, camera: str, ids: list[str]) -> None:
+        known = self._ids[camera]
+        for body in ids:
+            if body not in known:
+                known[body] = len(known)  # the integer person id of this body in this camera
+                if self.on_new_body is not None:
+                    self.on_new_body(body_topic(self.bodies_ns[camera], body))
 
     def _ready(self, camera: str) -> list[tuple[str, HriBodies]]:
         pending = self._open[camera]
@@ -136,7 +148,7 @@ class HriCollector:
         ids = self._ids[camera]
         out = []
         for body, msg in bodies.bodies.items():
-            person = ids.setdefault(body, len(ids))
+            person = ids.get(body, -1)
             topic = f"{self.bodies_ns[camera]}/{body}/skeleton2d"
             out.append(skeleton_to_keypoints(msg, width, height, person_id=person, topic=topic))
         return out

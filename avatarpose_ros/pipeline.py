@@ -95,8 +95,10 @@ class RefinerPipeline:
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
         #: ROS4HRI body detectors' messages gathered per camera image (keypoints_source "hri"), else None
-        self.hri = (HriCollector({c: st.keypoints for c, st in self.streams.items() if st.keypoints})
-                    if config.keypoints_source == "hri" else None)
+        self.hri = (HriCollector({c: st.keypoints for c, st in self.streams.items() if st.keypoints},
+                                 on_new_body=self._new_body) if config.keypoints_source == "hri" else None)
+        #: live transports set this to subscribe to an input topic found at run time: (topic, msgtype) -> None
+        self.on_new_input = None
         self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic, hri=self.hri)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
         self.windower = Windower(config.window, config.stride, config.offline)
@@ -144,6 +146,10 @@ class RefinerPipeline:
         if self.config.people_in_topic:
             subs[self.config.people_in_topic] = PEOPLE_TYPE
         return subs
+
+    def _new_body(self, topic: str) -> None:
+        if self.on_new_input is not None:
+            self.on_new_input(topic, SKELETON_2D_TYPE)
 
     def input_topics(self, available) -> list[str]:
         """The topics among `available` (a bag's) this pipeline reads: `subscriptions()` and, with ROS4HRI

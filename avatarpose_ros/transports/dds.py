@@ -43,6 +43,8 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
         qos = default_qos_name(topic, msgtype)
         qos = config.sensor_qos if qos == "sensor_data" else qos
         node.subscribe(topic, msgtype, on_message, qos=qos, depth=max(config.queue_size, 10))
+    pipeline.on_new_input = lambda topic, msgtype: node.subscribe(  # ROS4HRI bodies, as their ids appear
+        topic, msgtype, on_message, qos="reliable", depth=max(config.queue_size, 10))
     node.spin()
     log.info("refiner on DDS domain %d: cameras %s, stage %s; outputs %s", domain, ", ".join(config.cameras),
              config.stage, ", ".join(t.topic for t in output_topics(config).values()))

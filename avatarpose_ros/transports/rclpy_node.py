@@ -90,9 +90,16 @@ class RefinerNode(Node):
             self._subscriptions.append(self.create_subscription(
                 get_message(msgtype), ros_name(topic), self._callback(topic, msgtype),
                 rclpy_qos(qos, depth=None if qos == "static" else self.config.queue_size), raw=True))
+        self.pipeline.on_new_input = self._subscribe_body  # ROS4HRI bodies' topics carry their ids
         self.get_logger().info(f"cameras {', '.join(self.config.cameras)}, stage {self.config.stage}, window "
                                f"{self.config.window}/{self.config.stride}; subscribed to "
                                f"{len(self._subscriptions)} topics")
+
+    def _subscribe_body(self, topic: str, msgtype: str) -> None:
+        """Subscribe to a body's Skeleton2D topic the first time a tracked list names it (executor thread)."""
+        self._subscriptions.append(self.create_subscription(
+            get_message(msgtype), ros_name(topic), self._callback(topic, msgtype),
+            rclpy_qos("reliable", depth=self.config.queue_size), raw=True))
 
     def _callback(self, topic: str, msgtype: str):
         def on_message(raw: bytes) -> None:

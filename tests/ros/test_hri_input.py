@@ -108,10 +108,12 @@ def _skeleton(stamp, body="a"):
 
 
 def test_collector_waits_for_every_listed_body_in_any_order():
-    c = HriCollector({"cam0": "/cam0/humans/bodies/tracked"})
+    announced = []
+    c = HriCollector({"cam0": "/cam0/humans/bodies/tracked"}, on_new_body=announced.append)
     ns = "/cam0/humans/bodies"
     assert c.feed(body_topic(ns, "a"), _skeleton(100)) == []           # a body before its list
     assert c.feed(f"{ns}/tracked", ids_list(["a", "b"], 100, "f")) == []
+    assert announced == [body_topic(ns, "a"), body_topic(ns, "b")]      # live transports subscribe to these
     ((topic, bodies),) = c.feed(body_topic(ns, "b"), _skeleton(100))    # the last one completes the set
     assert topic == f"{ns}/tracked" and sorted(bodies.bodies) == ["a", "b"] and bodies.missing == []
     assert c.feed(body_topic(ns, "a"), _skeleton(100)) == []           # late: dropped, counted
@@ -121,6 +123,8 @@ def test_collector_waits_for_every_listed_body_in_any_order():
     assert c.feed(f"{ns}/tracked", ids_list(["c"], 300, "f")) == []    # c never comes ...
     out = c.feed(f"{ns}/tracked", ids_list([], 400, "f"))               # ... a later image completes first
     assert [b.missing for _, b in out] == [["c"], []]
+    assert announced[-1] == body_topic(ns, "c") and len(announced) == 3
+    assert [p.person_id for p in c.keypoints("cam0", bodies, 64, 48)] == [0, 1]
     assert not c.handles("/cam1/humans/bodies/a/skeleton2d") and c.handles(body_topic(ns, "zz"))
 
 
