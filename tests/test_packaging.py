@@ -39,12 +39,16 @@ def test_colcon_build_installs_refiner_where_ros2_run_looks(tmp_path):
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "avatarpose_ros").is_file()
     assert (prefix / "share" / "avatarpose_ros" / "package.xml").is_file()
     assert sorted(p.name for p in (prefix / "share" / "avatarpose_msgs" / "msg").glob("*.msg"))
+    hri = sorted(p.name for p in (prefix / "share" / "avatarpose_ros" / "hri_msgs" / "msg").glob("*.msg"))
+    assert hri == ["IdsList.msg", "NormalizedPointOfInterest2D.msg", "Skeleton2D.msg"]
+    assert not (prefix / "share" / "hri_msgs").exists()  # our copies never pose as the real package
 
     site = next((prefix / "lib").glob("python3*/site-packages"))
     env = dict(os.environ, PYTHONPATH=f"{site}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
                AMENT_PREFIX_PATH=str(prefix))
     where = subprocess.run([sys.executable, "-c", "import avatarpose_ros, avatarpose_core; "
-                            "print(avatarpose_ros.__file__); print(avatarpose_core.__file__)"],
+                            "print(avatarpose_ros.__file__); print(avatarpose_core.__file__); "
+                            "from avatarpose_core.rosmsg.typestore import find_msg_dir; print(find_msg_dir('hri_msgs'))"],
                            capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
     assert all(Path(line).is_relative_to(prefix) for line in where.stdout.split()), where.stdout  # the installed copy
     help_run = subprocess.run([sys.executable, str(refiner), "--help"], capture_output=True, text=True,
