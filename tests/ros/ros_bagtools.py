@@ -39,3 +39,29 @@ def keypoints_only(edit: Edit) -> Edit:
             return []
         return edit(topic, stamp, msg)
     return wrapped
+
+
+def as_rep155_detector(drop=(), body_id=None) -> Edit:
+    """Each /camN/keypoints replaced as a ROS4HRI (REP-155) body detector publishes them: an hri_msgs/IdsList
+    on /camN/humans/bodies/tracked, then one hri_msgs/Skeleton2D per body on
+    /camN/humans/bodies/<id>/skeleton2d. `body_id(camera, stamp, i)` names the i-th body (default: stable
+    per camera and index, as a tracking detector's); bodies (camera, stamp, id) in `drop` are left out."""
+    from avatarpose_core.rosmsg import keypoints_from_msg
+    from avatarpose_core.rosmsg.hri import body_topic, ids_list, keypoints_to_skeleton
+
+    name = body_id or (lambda camera, stamp, i: f"{camera}b{i}")
+
+    def edit(topic, stamp, msg):
+        if not topic.endswith("/keypoints"):
+            yield topic, stamp, msg
+            return
+        camera = topic.split("/")[1]
+        ns = f"/{camera}/humans/bodies"
+        people = keypoints_from_msg(msg)
+        ids = [name(camera, stamp, i) for i in range(len(people))]
+        yield f"{ns}/tracked", stamp, ids_list(ids, stamp, msg.header.frame_id)  # the list before the bodies
+        for body, person in zip(ids, people):
+            if (camera, stamp, body) not in drop:
+                yield body_topic(ns, body), stamp, keypoints_to_skeleton(
+                    person, stamp, msg.header.frame_id, msg.image_width, msg.image_height)
+    return edit

@@ -160,3 +160,46 @@ def test_generated_dds_types_serialise_byte_identical_to_rosbags(sample_bag, rep
                 ours = bytes(_to_idl(store, msg, msgtype).serialize(use_version_2=False))
                 assert ours == bytes(store.serialize_cdr(msg, msgtype)), msgtype
     assert len(checked) == 7  # Image, CameraInfo, TFMessage, both keypoints/people arrays, markers, diagnostics
+
+
+def test_a_rep155_detector_over_dds_is_followed_as_its_bodies_appear(sample_bag, loopback_env, tmp_path):
+    """The sample bag's detections as a REP-155 detector publishes them, played twice over DDS: the refiner
+    subscribes to each body's Skeleton2D topic when a tracked list first names it, so by the second pass
+    every frame has both people."""
+    from ros_bagtools import as_rep155_detector, keypoints_only, rewrite_bag
+
+    src = rewrite_bag(sample_bag, tmp_path / "hri", keypoints_only(as_rep155_detector()))
+    (tmp_path / "params.yaml").write_text("use_images: false\nuse_masks: false\n")  # keypoints alone
+    domain = str(domain_id(3))
+    py = sys.executable
+    common = ["--domain", domain, "--loopback"]
+    refiner = subprocess.Popen([py, "-m", "avatarpose_ros.cli", "--dds", *common, "--cameras", CAMERAS,
+                                "--config", str(tmp_path / "params.yaml"), "--keypoints-source", "hri", "--preset", "joints", "--window", "4", "--stride", "4",
+                                "--sensor-qos", "reliable", "--idle-exit", "2", "--duration", "100"],
+                               env=loopback_env, stderr=subprocess.PIPE, text=True)
+    listener = subprocess.Popen([py, "-m", "avatarpose_ros.tools.listen", *common, "--json", "--wait-for", "1",
+                                 "--depth", "100", "--timeout", "100"], env=loopback_env, stdout=subprocess.PIPE, text=True)
+    try:
+        lines, log_lines = _lines(listener.stdout), _lines(refiner.stderr)
+        assert json.loads(_wait_line(lines, lambda s: '"ready"' in s, timeout=60))["ready"]
+        _wait_line(log_lines, lambda s: "/avatarpose/people: 1 subscriber(s) matched" in s, timeout=30)
+        play = subprocess.run([py, "-m", "avatarpose_ros.tools.play_bag", str(src), *common, "--wait-for", "1",
+                               "--wait", "30", "--reliable", "--loop", "2", "--rate", "0.5"], env=loopback_env,
+                              capture_output=True, text=True, timeout=100)
+        assert play.returncode == 0, play.stderr
+        refiner.wait(timeout=60)
+        time.sleep(1.0)
+        listener.kill()
+        received = _drain(lines)
+        log = "".join(_drain_text(log_lines))
+        assert refiner.returncode == 0, log
+    finally:
+        for proc in (refiner, listener):
+            if proc.poll() is None:
+                proc.kill()
+    with BagReader(sample_bag) as bag:
+        stamps = [s for _, _, s, _ in bag.messages(["/cam0/keypoints"])]
+    span = stamps[-1] - stamps[0] + (stamps[1] - stamps[0])
+    people = {m["stamp_ns"]: m["people"] for m in received if m["topic"] == "/avatarpose/people"}
+    second = [people.get(s + span) for s in stamps]
+    assert all(p is not None and len(p) == 2 for p in second), (sorted(people), log)

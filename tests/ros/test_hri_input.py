@@ -18,7 +18,7 @@ from avatarpose_ros.config import RefinerConfig
 from avatarpose_ros.hri_inputs import HriCollector
 from avatarpose_ros.transports.bag import run_bag
 
-from ros_bagtools import keypoints_only, rewrite_bag
+from ros_bagtools import as_rep155_detector, keypoints_only, rewrite_bag
 
 NO_SOURCE = [8, 19, 20, 21, 22, 23, 24]  # BODY_25 joints Skeleton2D does not carry (MidHip, feet)
 FAST = RefinerConfig(preset="joints", window=16, stride=16)
@@ -52,20 +52,7 @@ def _ours(topic, stamp, msg):
 
 
 def _as_hri(drop=()):
-    def edit(topic, stamp, msg):
-        if not topic.endswith("/keypoints"):
-            yield topic, stamp, msg
-            return
-        camera = topic.split("/")[1]
-        ns = f"/{camera}/humans/bodies"
-        people = keypoints_from_msg(msg)
-        ids = [f"{camera}b{i}x{stamp % 7}" for i in range(len(people))]  # detector ids: opaque strings
-        yield f"{ns}/tracked", stamp, ids_list(ids, stamp, msg.header.frame_id)  # the list before the bodies
-        for body, person in zip(ids, people):
-            if (camera, stamp, body) not in drop:
-                yield body_topic(ns, body), stamp, keypoints_to_skeleton(
-                    person, stamp, msg.header.frame_id, msg.image_width, msg.image_height)
-    return edit
+    return as_rep155_detector(drop, body_id=lambda camera, stamp, i: f"{camera}b{i}x{stamp % 7}")  # opaque ids
 
 
 @pytest.fixture(scope="module")
