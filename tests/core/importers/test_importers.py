@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -181,3 +182,22 @@ def test_4da_detections_import_as_assembled_body25_people(tmp_path):
         for g, w in zip(got, want):
             np.testing.assert_allclose(g.as_array(), w.as_array(), rtol=1e-6)
     np.testing.assert_allclose(bag.cameras["cam3"].K, cal["3"].K)
+
+
+def test_easymocap_annots_instead_of_openpose_json(tmp_path):
+    src = tmp_path / "rec"
+    written = _folder(src, images=False, masks=False, frames=2)
+    for c in ("01", "02"):
+        (src / "annots" / c).mkdir(parents=True)
+        for f in range(2):
+            annots = [{"personID": p.person_id, "keypoints": np.where(p.valid[:, None], p.as_array(), 0.0).tolist()}
+                      for p in written["people"][c, f]]
+            (src / "annots" / c / f"{f:06d}.json").write_text(json.dumps({"width": W, "height": H, "annots": annots}))
+    shutil.rmtree(src / "openpose")
+    result = import_to_bag(src, tmp_path / "bag", progress=False)
+    assert "annots" in result.source and not result.has_images
+    bag = read_capture_bag(tmp_path / "bag")
+    for f in range(2):
+        for got, want in zip(bag.frames[f]["cam02"].keypoints, written["people"]["02", f], strict=True):
+            assert got.person_id == want.person_id
+            np.testing.assert_allclose(got.as_array(), want.as_array(), atol=1e-5)
