@@ -99,6 +99,17 @@ class HriCollector:
                 entry.bodies[body] = msg
             return self._ready(camera)
 
+    def flush(self) -> list[tuple[str, HriBodies]]:
+        """End of stream: every image still waiting for a body goes out with the bodies it has."""
+        with self._lock:
+            out = []
+            for camera, pending in self._open.items():
+                if any(e.ids is not None for e in pending.values()):
+                    last = max(s for s, e in pending.items() if e.ids is not None)
+                    pending[last].bodies.update({b: None for b in pending[last].ids if b not in pending[last].bodies})
+                    out += self._ready(camera)
+            return out
+
     def _announce(self, camera: str, ids: list[str]) -> None:
         known = self._ids[camera]
         for body in ids:
@@ -124,8 +135,8 @@ class HriCollector:
             unlisted = set(entry.bodies) - set(entry.ids)
             if unlisted:
                 self._drop(camera, "not in the tracked list of their image", len(unlisted))
-            bodies = {b: entry.bodies[b] for b in entry.ids if b in entry.bodies}
-            missing = [b for b in entry.ids if b not in entry.bodies]
+            bodies = {b: entry.bodies[b] for b in entry.ids if entry.bodies.get(b) is not None}
+            missing = [b for b in entry.ids if entry.bodies.get(b) is None]
             out.append((self._tracked_topic(camera), HriBodies(entry.header, bodies, missing)))
         self._done[camera] = upto
         return out

@@ -238,6 +238,8 @@ class RefinerPipeline:
     def finish(self, timeout: float | None = None) -> None:
         """End of stream: cameras that fell silent before the others are dropped (their partners' frames
         still go out), the frames still buffered are processed, and every output is out."""
+        for tracked_topic, bodies in self.hri.flush() if self.hri is not None else []:
+            self.feed(tracked_topic, bodies)  # the last images of ROS4HRI input, with the bodies that came
         if self._latest >= 0:
             self._check_cameras(timeout_s=self.config.slop)
         window = self.windower.flush()

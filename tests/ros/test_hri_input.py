@@ -113,6 +113,9 @@ def test_collector_waits_for_every_listed_body_in_any_order():
     assert announced[-1] == body_topic(ns, "c") and len(announced) == 3
     assert [p.person_id for p in c.keypoints("cam0", bodies, 64, 48)] == [0, 1]
     assert not c.handles("/cam1/humans/bodies/a/skeleton2d") and c.handles(body_topic(ns, "zz"))
+    assert c.feed(f"{ns}/tracked", ids_list(["a", "d"], 500, "f")) == [] and c.feed(body_topic(ns, "a"), _skeleton(500)) == []
+    ((_, last),) = c.flush()                                            # end of stream: out with what came
+    assert sorted(last.bodies) == ["a"] and last.missing == ["d"] and c.flush() == []
 
 
 def test_keypoints_source_is_checked_and_moves_the_default_topic():
