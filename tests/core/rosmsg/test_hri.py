@@ -105,3 +105,32 @@ def test_openpose18_to_body25_batches_and_checks_shapes():
     assert np.isnan(p25[:, 8]).all() and (s25[:, 8] == 0).all()
     with pytest.raises(ValueError, match="18, 2"):
         openpose18_to_body25(np.zeros((17, 2)), np.zeros(17))
+
+
+_ROSIDL = """
+import json, sys
+from rosidl_adapter.parser import parse_message_file
+print(json.dumps({s.msg_name: [[str(f.type), f.name] for f in s.fields] + [[str(c.type), c.name, c.value] for c in s.constants]
+                  for s in (parse_message_file("hri_msgs", p) for p in sys.argv[1:])}))
+"""
+
+
+def _rosidl() -> bool:
+    import subprocess
+    return Path("/usr/bin/python3").exists() and subprocess.run(
+        ["/usr/bin/python3", "-c", "import rosidl_adapter.parser"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _rosidl(), reason="Debian python3-rosidl (rosidl_adapter) not installed for /usr/bin/python3")
+def test_official_rosidl_parser_reads_the_hri_msgs_copies_as_the_typestore_does():
+    import json
+    import subprocess
+    files = sorted(str(p) for p in find_msg_dir("hri_msgs").glob("*.msg"))
+    run = subprocess.run(["/usr/bin/python3", "-c", _ROSIDL, *files], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    parsed = json.loads(run.stdout)
+    assert parsed["Skeleton2D"][:2] == [["std_msgs/Header", "header"], ["hri_msgs/NormalizedPointOfInterest2D[18]", "skeleton"]]
+    assert parsed["NormalizedPointOfInterest2D"] == [["float32", "x"], ["float32", "y"], ["float32", "c"]]
+    assert parsed["IdsList"] == [["std_msgs/Header", "header"], ["string[]", "ids"]]
+    constants = {name: value for _, name, value in (c for c in parsed["Skeleton2D"][2:])}
+    assert constants == {name: index for name, _, index in get_typestore().fielddefs[HRI_SKELETON_2D][0]}
