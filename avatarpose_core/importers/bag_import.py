@@ -47,9 +47,9 @@ def detect_format(folder: Path) -> str:
                         f"nor a 4D Association one (calibration.json and detection/)")
 
 
-def open_folder(folder: str | Path, fmt: str = "auto", *, fps: float = 30.0,
-                max_frames: int | None = None) -> ImportedCapture:
-    """Read a recording folder in format `fmt` (one of FORMATS)."""
+def open_folder(folder: str | Path, fmt: str = "auto", *, fps: float = 30.0, max_frames: int | None = None,
+                masks: str | None = None) -> ImportedCapture:
+    """Read a recording folder in format `fmt` (one of FORMATS); `masks` names an EasyMocap mask folder."""
     folder = Path(folder)
     if not folder.is_dir():
         raise ImporterError(f"{folder}: not a folder")
@@ -60,12 +60,15 @@ def open_folder(folder: str | Path, fmt: str = "auto", *, fps: float = 30.0,
     if max_frames is not None and max_frames < 1:
         raise ImporterError(f"max_frames must be >= 1, got {max_frames}")
     fmt = detect_format(folder) if fmt == "auto" else fmt
-    reader = read_4da if fmt == "4da" else read_easymocap
-    return reader(folder, fps=fps, max_frames=max_frames)
+    if fmt == "4da":
+        if masks is not None:
+            raise ImporterError(f"{folder}: the 4D Association format has no masks (got masks={masks!r})")
+        return read_4da(folder, fps=fps, max_frames=max_frames)
+    return read_easymocap(folder, fps=fps, max_frames=max_frames, masks=masks)
 
 
 def import_to_bag(folder: str | Path, out: str | Path, fmt: str = "auto", *, fps: float = 30.0,
-                  max_frames: int | None = None, progress: bool = True) -> ImportResult:
+                  max_frames: int | None = None, masks: str | None = None, progress: bool = True) -> ImportResult:
     """Import `folder` into a new MCAP capture bag `out` (topics of docs/architecture.md, stamps i / fps).
 
     Raises:
@@ -75,7 +78,7 @@ def import_to_bag(folder: str | Path, out: str | Path, fmt: str = "auto", *, fps
     out = Path(out)
     if out.exists():
         raise ImporterError(f"{out} exists already; not overwriting it")
-    capture = open_folder(folder, fmt, fps=fps, max_frames=max_frames)
+    capture = open_folder(folder, fmt, fps=fps, max_frames=max_frames, masks=masks)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
     try:

@@ -4,7 +4,9 @@
     FOLDER/openpose/<cam>/*_keypoints.json   OpenPose JSON per frame     } one of the two
     FOLDER/annots/<cam>/*.json               EasyMocap annots per frame  }
     FOLDER/images/<cam>/*.jpg|png        optional (the init stage needs none); or videos/<cam>.mp4|avi|mov
-    FOLDER/mask/<cam>/*.png              optional union masks (also masks/, mask-schp/), nonzero = person
+    FOLDER/mask/<cam>/*.png              optional union masks (also masks/, mask_gt/ as AvatarPose's Hi4D
+                                         preparation writes, mask-schp/; or any folder named by `masks`):
+                                         a pixel is a person where any channel is set (colour labels too)
 
 Cameras are intri.yml's `names`. A camera's files are taken in sorted name order, frame i being the i-th
 file of every folder, so OpenPose's own names (`<video>_000000000012_keypoints.json`) need no renaming;
@@ -29,7 +31,7 @@ from .openpose_json import SKELETON, read_easymocap_annots, read_openpose_json
 log = logging.getLogger(__name__)
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
-MASK_FOLDERS = ("mask", "masks", "mask-schp")
+MASK_FOLDERS = ("mask", "masks", "mask_gt", "mask-schp")
 
 
 def calibration_files(folder: Path) -> tuple[Path, Path] | None:
@@ -74,8 +76,11 @@ def _same_count(counts: dict[str, int], what: str) -> int:
     return next(iter(counts.values()))
 
 
-def read_easymocap(folder: str | Path, *, fps: float = 30.0, max_frames: int | None = None) -> ImportedCapture:
+def read_easymocap(folder: str | Path, *, fps: float = 30.0, max_frames: int | None = None,
+                   masks: str | None = None) -> ImportedCapture:
     """Scan an EasyMocap/AvatarPose folder (layout in the module docstring); frames are read when iterated.
+
+    `masks` names the mask folder (relative to `folder`); default the first of MASK_FOLDERS present.
 
     Raises:
         ImporterError: a missing or malformed calibration, keypoint, image, video or mask file, a camera
@@ -119,8 +124,12 @@ def read_easymocap(folder: str | Path, *, fps: float = 30.0, max_frames: int | N
             count = _video_frames(found[0])
             if count != n:
                 raise ImporterError(f"{found[0]}: {count} frames but {n} keypoint files per camera (frame count mismatch)")
+    mask_name = masks
     masks: dict[str, list[Path]] | None = None
-    mask_root = next((folder / m for m in MASK_FOLDERS if (folder / m).is_dir()), None)
+    if mask_name is not None and not (folder / mask_name).is_dir():
+        raise ImporterError(f"{folder / mask_name}: no such mask folder")
+    mask_root = (folder / mask_name if mask_name is not None else
+                 next((folder / m for m in MASK_FOLDERS if (folder / m).is_dir()), None))
     if mask_root is not None:
         masks = {c: _files(mask_root / c, IMAGE_SUFFIXES) if (mask_root / c).is_dir() else [] for c in names}
         for c, files in masks.items():
@@ -222,8 +231,10 @@ def _video_frame(stream, path: Path, index: int, cam) -> np.ndarray:
 
 
 def _mask(path: Path, cam) -> np.ndarray:
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if gray is None:
+    pixels = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if pixels is None:
         raise ImporterError(f"{path}: cannot read mask")
-    threshold = 127 if gray.max() > 1 else 0   # 0/255 (or JPEG-noisy) masks, and 0/1 label images
-    return _sized(np.where(gray > threshold, 255, 0).astype(np.uint8), cam, path, "mask")
+    level = pixels.max(axis=2) if pixels.ndim == 3 else pixels    # colour label masks: any channel
+    peak = int(level.max())
+    threshold = 0 if peak < 32 else peak // 2   # label ids (0/1, 0/1/2 ...) vs 0/255 (JPEG-noisy) or 16-bit masks
+    return _sized(np.where(level > threshold, 255, 0).astype(np.uint8), cam, path, "mask")

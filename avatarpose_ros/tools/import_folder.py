@@ -1,7 +1,7 @@
 """`refiner import FOLDER --out BAG`: a recording folder (EasyMocap / AvatarPose layout, or 4D Association
 detections) -> a capture bag that `refiner --bag BAG --out OUT` replays.
 
-    refiner import FOLDER --out BAG [--format auto|easymocap|4da] [--fps F] [--max-frames N]
+    refiner import FOLDER --out BAG [--format auto|easymocap|4da] [--fps F] [--max-frames N] [--masks NAME]
 
 The work is `avatarpose_core.importers.import_to_bag`; this only parses arguments and reports.
 """
@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=FORMATS, default="auto", help="folder layout (default: detected)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of the recording (stamps i / fps; default 30)")
     p.add_argument("--max-frames", type=int, default=None, help="import only the first N frames")
+    p.add_argument("--masks", default=None, metavar="NAME",
+                   help="easymocap: the mask folder under FOLDER (default: mask, masks, mask_gt or mask-schp)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:
         result = import_to_bag(args.folder, args.out, args.format, fps=args.fps, max_frames=args.max_frames,
-                               progress=not args.no_progress)
+                               masks=args.masks, progress=not args.no_progress)
     except ImporterError as exc:
         print(f"refiner import: error: {exc}", file=sys.stderr)
         return 1

@@ -201,3 +201,27 @@ def test_easymocap_annots_instead_of_openpose_json(tmp_path):
         for got, want in zip(bag.frames[f]["cam02"].keypoints, written["people"]["02", f], strict=True):
             assert got.person_id == want.person_id
             np.testing.assert_allclose(got.as_array(), want.as_array(), atol=1e-5)
+
+
+def test_named_mask_folder_of_colour_label_masks(tmp_path):
+    src = tmp_path / "rec"
+    _folder(src, images=False, masks=False, frames=2)
+    for c in ("01", "02"):
+        (src / "seg" / c).mkdir(parents=True)
+        for f in range(2):
+            labels = np.zeros((H, W, 3), np.uint8)
+            labels[2:8, 2:10] = (0, 0, 255)     # one person red, the other green (BGR on disk)
+            labels[10:20, 12:30] = (0, 200, 0)
+            cv2.imwrite(str(src / "seg" / c / f"{f:06d}.png"), labels)
+    with pytest.raises(ImporterError, match="no such mask folder"):
+        open_folder(src, masks="segmentation")
+    import_to_bag(src, tmp_path / "bag", masks="seg", progress=False)
+    mask = read_capture_bag(tmp_path / "bag").frames[1]["cam01"].mask
+    assert set(np.unique(mask)) == {0, 255} and (mask == 255).sum() == 6 * 8 + 10 * 18
+    for c in ("01", "02"):                      # label ids 1 and 2 (a person index image)
+        for f in range(2):
+            ids = np.zeros((H, W), np.uint8)
+            ids[2:8, 2:10], ids[10:20, 12:30] = 1, 2
+            cv2.imwrite(str(src / "seg" / c / f"{f:06d}.png"), ids)
+    import_to_bag(src, tmp_path / "bag2", masks="seg", progress=False)
+    assert (read_capture_bag(tmp_path / "bag2").frames[0]["cam02"].mask == 255).sum() == 6 * 8 + 10 * 18
