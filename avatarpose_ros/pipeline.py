@@ -8,7 +8,9 @@ Flow: per-camera streams -> ApproximateTimeSynchronizer (sync.py) -> frames -> W
 -> assemble MultiViewFrames (decode, validate) -> stages (init [, full]) -> outputs for the new frames
 -> diagnostics. Callbacks only queue messages; decoding and maths run on the worker. A camera silent for
 `camera_timeout` seconds of stamps is dropped from the synchroniser (warned, in diagnostics) so the rest
-go on; sets stamped at or before the previous frame are dropped as out of order.
+go on; sets stamped at or before the previous frame are dropped as out of order. With ROS4HRI input
+(`keypoints_source: hri`), each camera's tracked list and body skeletons are first gathered per image
+(hri_inputs.py) and enter the synchroniser as that camera's keypoints.
 """
 from __future__ import annotations
 
