@@ -225,3 +225,17 @@ def test_named_mask_folder_of_colour_label_masks(tmp_path):
             cv2.imwrite(str(src / "seg" / c / f"{f:06d}.png"), ids)
     import_to_bag(src, tmp_path / "bag2", masks="seg", progress=False)
     assert (read_capture_bag(tmp_path / "bag2").frames[0]["cam02"].mask == 255).sum() == 6 * 8 + 10 * 18
+
+
+def test_image_size_comes_from_the_images_when_intri_has_none(tmp_path):
+    src = tmp_path / "rec"
+    _folder(src, masks=False, frames=1)
+    intri = src / "intri.yml"
+    intri.write_text("".join(line for line in intri.read_text().splitlines(keepends=True)
+                             if not line.startswith(("W_", "H_"))))
+    assert "W_01" not in intri.read_text()
+    bag = read_capture_bag(import_to_bag(src, tmp_path / "bag", progress=False).output)
+    assert (bag.cameras["cam01"].width, bag.cameras["cam01"].height) == (W, H)
+    shutil.rmtree(src / "images")
+    with pytest.raises(ImporterError, match=r"intri\.yml: no W_<cam>/H_<cam> image sizes, and no images"):
+        open_folder(src)
