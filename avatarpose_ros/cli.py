@@ -5,6 +5,7 @@
     refiner                                          the rclpy node (when ROS 2 is sourced)
     refiner play BAG [--domain N]                    publish a bag's topics over DDS at its rate
     refiner listen [--domain N]                      print what the refiner publishes over DDS
+    refiner import FOLDER --out BAG                  a recording folder (EasyMocap, 4D Association) -> a bag
 """
 from __future__ import annotations
 
@@ -30,10 +31,16 @@ transports:
 tools:
   refiner play BAG [--domain N] [--rate R]   publish a bag over DDS at its recorded rate (like ros2 bag play)
   refiner listen [--domain N] [--count N]    print the refiner's outputs received over DDS
+  refiner import FOLDER --out BAG [--format auto|easymocap|4da] [--fps F]
+                                             import a recording folder into a capture bag (docs/ros.md)
 outputs: /avatarpose/people (avatarpose_msgs/SMPLPersonArray), /avatarpose/markers (visualization_msgs/
   MarkerArray), /tf (body_<id>, REP-155), /avatarpose/overlay (sensor_msgs/Image), /diagnostics.
   View them in Foxglove (config/foxglove_layout.json) or RViz (config/avatarpose.rviz); docs/ros.md.
 """
+
+
+#: `refiner <tool> ...` subcommands -> their module in avatarpose_ros/tools
+TOOLS = {"play": "play_bag", "listen": "listen", "import": "import_folder"}
 
 
 def _cameras(text: str) -> list[str]:
@@ -71,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     cfg.add_argument("--offline", action="store_true", default=None, help="the whole bag as one window")
     cfg.add_argument("--slop", type=float, default=None, help="synchronisation slop, seconds")
     cfg.add_argument("--calibration", default=None, help="OpenCV intri.yml/extri.yml folder instead of camera_info+TF")
+    cfg.add_argument("--keypoints-source", choices=("avatarpose", "hri"), default=None,
+                     help="2D keypoints from our PersonKeypoints2DArray (default) or from ROS4HRI body detectors "
+                     "(hri_msgs/Skeleton2D per body, REP-155 topics per camera namespace; docs/ros.md)")
     cfg.add_argument("--people-in", dest="people_in_topic", default=None,
                      help="an upstream tracker's SMPLPersonArray topic, used instead of keypoints")
     cfg.add_argument("--body-model", default=None, help="SMPL model file (default: the bundled open model)")
@@ -86,7 +96,8 @@ def load_config(args: argparse.Namespace) -> RefinerConfig:
                         progress=None if args.no_progress else (True if args.stage == "full" else None),
                         cameras=args.cameras, window=args.window,
                         stride=args.stride, offline=args.offline, slop=args.slop, calibration=args.calibration,
-                        people_in_topic=args.people_in_topic, body_model=args.body_model, device=args.device,
+                        people_in_topic=args.people_in_topic, keypoints_source=args.keypoints_source,
+                        body_model=args.body_model, device=args.device,
                         sensor_qos=args.sensor_qos)
 
 
@@ -133,8 +144,8 @@ def _interrupt(signum, _frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     signal.signal(signal.SIGTERM, _interrupt)
-    if argv and argv[0] in ("play", "listen"):
-        module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
+    if argv and argv[0] in TOOLS:
+        module = importlib.import_module(f".tools.{TOOLS[argv[0]]}", __package__)
         return module.main(argv[1:])
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []  # rclpy's, for the node
     args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])
