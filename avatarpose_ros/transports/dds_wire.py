@@ -28,6 +28,8 @@ from rosbags.typesys.store import Typestore
 from avatarpose_core.rosmsg import get_typestore
 from avatarpose_core.rosmsg.qos import QOS_PROFILES
 
+INFINITE = duration(infinite=True)  # DDS_INFINITY
+
 LOOPBACK_XML = """<?xml version="1.0" encoding="UTF-8"?>
 <CycloneDDS xmlns="https://cdds.io/config">
   <Domain Id="any">
@@ -130,15 +132,28 @@ def carrier_type(msgtype: str, store: Typestore | None = None) -> type:
 
 def endpoint_qos(profile: str, typehash: str | None, depth: int | None = None) -> Qos:
     """cyclonedds QoS of a ROS 2 profile name ("sensor_data", "reliable", "static"), XCDR1, with the
-    typehash user data ROS 2 (Iron+) puts on endpoints; `depth` overrides the profile's history depth."""
+    typehash user data ROS 2 (Iron+) puts on endpoints; `depth` overrides the profile's history depth.
+
+    The details are rmw_cyclonedds' (`create_readwrite_qos`): autodispose off, reliable with an infinite
+    max blocking time, automatic liveliness without a lease, and for transient local a durability service
+    keeping the same history (cyclonedds serves late joiners from it).
+    """
     ros = QOS_PROFILES[profile]
     reliable = ros.reliability.name == "RELIABLE"
+    history = Policy.History.KeepLast(int(depth or ros.depth))
     policies = [
-        Policy.Reliability.Reliable(duration(milliseconds=100)) if reliable else Policy.Reliability.BestEffort,
-        Policy.History.KeepLast(int(depth or ros.depth)),
-        Policy.Durability.TransientLocal if ros.durability.name == "TRANSIENT_LOCAL" else Policy.Durability.Volatile,
+        Policy.WriterDataLifecycle(autodispose=False),
+        Policy.Reliability.Reliable(max_blocking_time=INFINITE) if reliable else Policy.Reliability.BestEffort,
+        history,
+        Policy.Liveliness.Automatic(lease_duration=INFINITE),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     ]
+    if ros.durability.name == "TRANSIENT_LOCAL":
+        policies += [Policy.Durability.TransientLocal,
+                     Policy.DurabilityService(cleanup_delay=0, history=history, max_samples=-1, max_instances=-1,
+                                              max_samples_per_instance=-1)]
+    else:
+        policies.append(Policy.Durability.Volatile)
     if typehash:
         policies.append(Policy.Userdata(data=f"typehash={typehash};".encode()))
     return Qos(*policies)
