@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="print a {\"ready\": true} line once this many refiners publish people (then listen)")
     args = p.parse_args(argv)
     from ..transports.dds_node import DdsNode
-    node = DdsNode(args.domain, loopback=args.loopback)
+    node = DdsNode(args.domain, loopback=args.loopback, name="avatarpose_listen")
     people_topic = output_topics(RefinerConfig()).get("people").topic
     seen = [0]
     done = threading.Event()

@@ -73,7 +73,7 @@ def play(bag_path: Path, domain: int, *, rate: float = 1.0, topics: list[str] | 
     if loop < 1:
         raise RefinerError(f"--loop must be >= 1, got {loop}")
     from ..transports.dds_node import DdsNode
-    node = DdsNode(domain, loopback=loopback)
+    node = DdsNode(domain, loopback=loopback, name="avatarpose_play")
     try:
         reader = BagReader(bag_path).open()
     except BagError as exc:

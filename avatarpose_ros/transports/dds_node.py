@@ -6,6 +6,9 @@ messages as rosbags objects. Received samples are taken on one reader thread (ne
 callbacks, where cyclonedds warns of deadlocks) and handed to the subscriber's callback; the refiner's
 callbacks only queue work for the pipeline's worker.
 
+The node announces itself on `ros_discovery_info` (`dds_graph`), so ROS tools show it and its endpoints.
+Samples carry the publish time as their DDS source timestamp, as rmw's do.
+
 Network: cyclonedds' own configuration (CYCLONEDDS_URI). `loopback=True` confines the node to 127.0.0.1
 (no multicast) for tests and single-machine use. Light to import (no torch): the play and listen tools
 start fast.
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 
 from cyclonedds.core import ReadCondition, SampleState, ViewState, InstanceState, WaitSet
@@ -27,19 +31,22 @@ from avatarpose_core.rosmsg import get_typestore
 from avatarpose_core.rosmsg.qos import default_qos_name
 
 from ..errors import RefinerError
+from .dds_graph import GraphPublisher
 from .dds_wire import LOOPBACK_XML, carrier_type, dds_topic_name, endpoint_qos, participant_qos
 
 log = logging.getLogger(__name__)
 
 
 class DdsNode:
-    """Publish and subscribe ROS 2 messages (rosbags objects) over DDS on `domain`.
+    """Publish and subscribe ROS 2 messages (rosbags objects) over DDS on `domain` as ROS node `name`.
 
     Raises:
-        RefinerError: DDS cannot start (bad domain id, configuration), or a type is unknown.
+        RefinerError: DDS cannot start (bad domain id, configuration), a type is unknown, or `name` /
+            `namespace` is not a valid ROS node name / namespace.
     """
 
-    def __init__(self, domain: int = 0, *, loopback: bool = False, typestore=None, distro_hashes: bool = True):
+    def __init__(self, domain: int = 0, *, loopback: bool = False, typestore=None, distro_hashes: bool = True,
+                 name: str = "avatarpose_dds", namespace: str = "/"):
         self.store = typestore or get_typestore()
         self.distro_hashes = distro_hashes
         try:
@@ -55,6 +62,8 @@ class DdsNode:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.decode_errors = 0
+        self.graph = GraphPublisher(self.participant, self.store, name, namespace)
+        self._announce()
 
     def _typehash(self, msgtype: str) -> str | None:
         try:
@@ -70,13 +79,22 @@ class DdsNode:
             self._topics[key] = Topic(self.participant, key, carrier_type(msgtype, self.store))
         return self._topics[key]
 
-    def publisher(self, topic: str, msgtype: str, qos: str | None = None) -> None:
-        """Create the writer of `topic` (QoS profile name; default by topic and type)."""
+    def _announce(self, present: bool = True) -> None:
+        """Publish our node's endpoints on ros_discovery_info (as rmw does after every change)."""
+        self.graph.update([r.guid for r, *_ in self._readers], [w.guid for w, _ in self._writers.values()],
+                          present=present)
+
+    def publisher(self, topic: str, msgtype: str, qos: str | None = None, depth: int | None = None) -> None:
+        """Create the writer of `topic` (QoS profile name; default by topic and type; `depth` overrides the
+        profile's history depth: what the writer keeps for retransmission)."""
         qos = qos or default_qos_name(topic, msgtype)
-        writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=endpoint_qos(qos, self._typehash(msgtype)))
+        writer = DataWriter(self.participant, self._topic(topic, msgtype),
+                            qos=endpoint_qos(qos, self._typehash(msgtype), depth))
         self._writers[topic] = (writer, msgtype)
+        self._announce()
 
     def publish(self, topic: str, msg, stamp_ns: int | None = None) -> None:
+        """Write `msg`; its DDS source timestamp is the publish time unless `stamp_ns` is given."""
         writer, msgtype = self._writers[topic]
         raw = self.store.serialize_cdr(msg, msgtype)
         writer.write(carrier_type(msgtype, self.store).of(raw), timestamp=stamp_ns)
@@ -101,6 +119,7 @@ class DdsNode:
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self._waitset.attach(condition)
         self._readers.append((reader, topic, msgtype, callback, condition))
+        self._announce()
 
     def spin(self) -> None:
         """Start the reader thread (returns at once)."""
@@ -127,8 +146,34 @@ class DdsNode:
                     except Exception:
                         log.exception("topic %s: subscriber callback failed", topic)
 
-    def close(self) -> None:
+    def stop(self) -> None:
+        """Stop taking input (the reader thread); writers keep working."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
             self._thread = None
+
+    def flush(self, timeout: float) -> bool:
+        """Wait up to `timeout` seconds in all until every matched reliable reader acknowledged everything
+        written; True when they all did."""
+        deadline = time.monotonic() + timeout
+        acked = True
+        for writer in [w for w, _ in self._writers.values()] + [self.graph.writer]:
+            acked &= wait_for_acks(writer, max(0.0, deadline - time.monotonic()))
+        return acked
+
+    def close(self) -> None:
+        """Stop, and withdraw the node from the ROS graph (our endpoints go with the participant)."""
+        self.stop()
+        self._announce(present=False)
+        wait_for_acks(self.graph.writer, 0.5)
+
+
+def wait_for_acks(writer: DataWriter, timeout: float) -> bool:
+    """`writer.wait_for_acks` for `timeout` seconds: True when every matched reliable reader acknowledged
+    everything written. cyclonedds 11.0.1 raises AttributeError instead of returning False on a timeout
+    (it looks DDS_RETCODE_TIMEOUT up on the wrong class); that reads as False here."""
+    try:
+        return bool(writer.wait_for_acks(int(timeout * 1e9)))
+    except AttributeError:
+        return False
