@@ -15,6 +15,7 @@ import yaml
 from .errors import RefinerError
 
 STAGES = ("init", "full")
+ROS_DISTROS = ("humble", "iron", "jazzy", "kilted")  # avatarpose_core.rosmsg.typestore.DISTROS
 
 
 @dataclass
@@ -48,6 +49,13 @@ class RefinerConfig:
         output_prefix: namespace of the outputs (/avatarpose/people, /avatarpose/markers, ...).
         sensor_qos: QoS of the image, mask and camera_info subscriptions: "sensor_data" (best effort, matches
             every camera driver) or "reliable" (lossless, needs reliable publishers: bag replays, tests).
+        output_spread: live transports: frame periods over which a window's outputs are spread, frame by
+            frame, so that ROS's default depth-10 subscribers lose none of them (0: all at once; 1: the last
+            frame's outputs go out at most one frame period later than at once; `stride`: at the input
+            frame rate). Bag runs are not paced.
+        ros_distro: the ROS 2 distro whose layouts and type hashes `--dds` puts on the wire ("humble",
+            "iron", "jazzy", "kilted"): rmw_dds_common's Gid on ros_discovery_info is 24 bytes up to
+            Humble, 16 from Iron.
     """
 
     cameras: list[str] = field(default_factory=list)
@@ -79,6 +87,8 @@ class RefinerConfig:
     overlay_camera: str = "auto"
     output_prefix: str = "/avatarpose"
     sensor_qos: str = "sensor_data"
+    output_spread: float = 1.0
+    ros_distro: str = "humble"
 
     def __post_init__(self) -> None:
         self.cameras = [str(c).strip("/") for c in self.cameras]
@@ -97,6 +107,10 @@ class RefinerConfig:
             raise RefinerError(f"avatar_timeout must be > 0 seconds, got {self.avatar_timeout}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
+        if not 0 <= self.output_spread <= 1000:
+            raise RefinerError(f"output_spread must be 0..1000 frame periods, got {self.output_spread}")
+        if self.ros_distro not in ROS_DISTROS:
+            raise RefinerError(f"ros_distro must be one of {', '.join(ROS_DISTROS)}, got {self.ros_distro!r}")
         check_device(self.device)
 
     def topic(self, camera: str, suffix: str) -> str:

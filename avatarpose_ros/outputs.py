@@ -2,7 +2,8 @@
 
 Every output of a frame is stamped with that frame's input stamp: SMPLPersonArray on <prefix>/people,
 skeleton MarkerArray on <prefix>/markers, REP-155 body_<id> frames on /tf, the overlay image on
-<prefix>/overlay; per window a DiagnosticArray on /diagnostics.
+<prefix>/overlay; per window a DiagnosticArray on /diagnostics. Live transports set a `pacer`
+(`pacing.FramePacer`) that spreads a window's frames over time; bag runs publish at once.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from avatarpose_core.rosmsg.tf import body_frames
 
 from .config import RefinerConfig
 from .overlay import draw_people
+from .pacing import FramePacer
 from .topics import output_topics
 
 log = logging.getLogger(__name__)
@@ -34,8 +36,16 @@ class OutputPublisher:
         self.store = typestore or get_typestore()
         self.topics = output_topics(config)
         self.published_frames = 0
+        self.pacer: FramePacer | None = None  # set by live transports
+
+    def begin_window(self, stamps_ns: list[int]) -> None:
+        """The frames stamped `stamps_ns` are published next (one window's), each with `publish_frame`."""
+        if self.pacer is not None:
+            self.pacer.begin(stamps_ns)
 
     def publish_frame(self, frame: MultiViewFrame, people: PeopleFrame) -> None:
+        if self.pacer is not None:
+            self.pacer.wait()
         stamp, world, store = frame.stamp_ns, self.config.world_frame, self.store
         people = PeopleFrame(index=people.index, stamp_ns=stamp, people=people.people)
         self._send("people", stamp, people_to_msg(people, world, typestore=store))

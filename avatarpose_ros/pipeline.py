@@ -246,6 +246,7 @@ class RefinerPipeline:
                 self.stage_results[stage.name].extend(
                     PeopleFrame(p.index, f.stamp_ns, p.people) for f, p in list(zip(frames, people))[window.publish_from:])
         t2 = time.perf_counter()
+        self.outputs.begin_window([f.stamp_ns for f in frames[window.publish_from:]])
         for frame, result in list(zip(frames, people))[window.publish_from:]:
             self.outputs.publish_frame(frame, result)
             self._remember(result, frame.stamp_ns)

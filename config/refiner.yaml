@@ -64,3 +64,10 @@ avatarpose_refiner:
     # QoS of image, mask and camera_info subscriptions: sensor_data (best effort, matches every camera
     # driver) or reliable (lossless; the publishers must be reliable too, e.g. `refiner play --reliable`).
     sensor_qos: sensor_data
+    # Live transports: frame periods over which a window's outputs are spread, frame by frame, so that
+    # ROS's default depth-10 subscribers lose none (0 = all at once; 1 = the last frame at most one frame
+    # period later than at once; = stride: at the input frame rate). Bag runs are not paced.
+    output_spread: 1.0
+    # --dds: the ROS 2 distro whose message layouts and type hashes go on the wire (humble, iron, jazzy,
+    # kilted); rmw_dds_common's Gid on ros_discovery_info is 24 bytes up to humble, 16 from iron.
+    ros_distro: humble

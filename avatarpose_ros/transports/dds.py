@@ -2,7 +2,10 @@
 
 The pipeline's inputs are subscriptions of a `DdsNode` (images and camera_info with the sensor_data
 profile, /tf_static latched, the rest reliable), its outputs the node's publishers. DDS callbacks only
-hand messages to the pipeline; the work runs on the pipeline's worker thread.
+hand messages to the pipeline; the work runs on the pipeline's worker thread, which spreads each window's
+outputs over `output_spread` frame periods (`pacing`). The node is ROS node `avatarpose_refiner` on
+ros_discovery_info. At the end: input stops, the last window is processed and published, the writers
+are flushed (acknowledged by every reliable reader, bounded), then the node closes.
 """
 from __future__ import annotations
 
@@ -10,15 +13,20 @@ import logging
 import os
 import time
 
-from avatarpose_core.rosmsg.qos import default_qos_name
+from avatarpose_core.rosmsg import get_typestore
+from avatarpose_core.rosmsg.qos import QOS_PROFILES, default_qos_name
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
+from ..pacing import FramePacer
 from ..pipeline import RefinerPipeline
 from ..topics import output_topics
 from .dds_node import DdsNode
 
 log = logging.getLogger(__name__)
+
+NODE_NAME = "avatarpose_refiner"  # as the rclpy node
+FLUSH_TIMEOUT_S = 5.0  # at the end, how long the writers may wait for reliable readers' acknowledgements
 
 
 def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float | None = None,
@@ -28,11 +36,13 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
     domain = int(os.environ.get("ROS_DOMAIN_ID", 0)) if domain is None else domain
     if not config.cameras:
         raise RefinerError("--dds needs the camera namespaces: --cameras cam0,cam1,... (or `cameras` in --config)")
-    node = DdsNode(domain, loopback=loopback)
-    for out in output_topics(config).values():
-        node.publisher(out.topic, out.msgtype, out.qos)
-    pipeline = RefinerPipeline(config, lambda topic, _type, stamp, msg: node.publish(topic, msg, stamp),
+    node = DdsNode(domain, loopback=loopback, typestore=get_typestore(config.ros_distro), name=NODE_NAME)
+    for out in output_topics(config).values():  # a whole window kept for retransmission
+        node.publisher(out.topic, out.msgtype, out.qos, depth=max(QOS_PROFILES[out.qos].depth, config.window))
+    # the source timestamp is the publish time, as rmw's; the header stamp stays the input frame's
+    pipeline = RefinerPipeline(config, lambda topic, _type, _stamp, msg: node.publish(topic, msg),
                                threaded=True, block=False, typestore=node.store)
+    pipeline.outputs.pacer = FramePacer(config.output_spread)
     last_input = [0.0]
 
     def on_message(topic: str, msg) -> None:
@@ -62,10 +72,16 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
     except KeyboardInterrupt:
         log.info("interrupted")
     finally:
-        node.close()
-        pipeline.finish(timeout=30)
-        pipeline.close()
-        _log_timings(pipeline)
+        node.stop()  # no more input; the writers stay up for the last outputs
+        try:
+            pipeline.finish(timeout=30)
+        finally:
+            if not node.flush(FLUSH_TIMEOUT_S):
+                log.warning("not every reliable subscriber acknowledged the last outputs within %.0f s",
+                            FLUSH_TIMEOUT_S)
+            node.close()
+            pipeline.close()
+            _log_timings(pipeline)
     return 0
 
 
