@@ -30,6 +30,7 @@ from avatarpose_core.rosmsg.typestore import DISTROS
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
+from ..pacing import FramePacer
 from ..pipeline import RefinerPipeline
 from ..topics import output_topics
 
@@ -83,6 +84,7 @@ class RefinerNode(Node):
             self._publishers[out.topic] = self.create_publisher(get_message(out.msgtype), ros_name(out.topic),
                                                                 rclpy_qos(out.qos))
         self.pipeline = RefinerPipeline(self.config, self._publish, threaded=True, typestore=self.store)
+        self.pipeline.outputs.pacer = FramePacer(self.config.output_spread)  # live: spread each window's outputs
         self._subscriptions = []
         for topic, msgtype in self.pipeline.subscriptions().items():
             qos = default_qos_name(topic, msgtype)
