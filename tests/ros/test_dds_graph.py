@@ -118,8 +118,10 @@ def test_node_is_announced_with_the_guids_of_its_endpoints_and_withdrawn_on_clos
         assert graph.qos[Policy.Durability] == Policy.Durability.TransientLocal
         assert graph.qos[Policy.History] == Policy.History.KeepLast(1)
         people = next(e for e in writers.values() if e.topic_name == "rt/avatarpose/people")
-        # rmw_cyclonedds' reliable endpoints: infinite max blocking time
-        assert people.qos[Policy.Reliability] == Policy.Reliability.Reliable(max_blocking_time=INFINITE)
+        # rmw_cyclonedds' writers (create_readwrite_qos): autodispose off, infinite max blocking time
+        for writer in (people, graph):
+            assert writer.qos[Policy.Reliability] == Policy.Reliability.Reliable(max_blocking_time=INFINITE)
+            assert writer.qos[Policy.WriterDataLifecycle] == Policy.WriterDataLifecycle(autodispose=False)
         participant = bytes(info.gid.data)
         node.close()
         deadline = time.monotonic() + 10
