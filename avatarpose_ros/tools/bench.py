@@ -2,6 +2,7 @@
 
     python -m avatarpose_ros.tools.bench [--bag bags/handshake_18_01_19_01] [--skip-dds] [--skip-replay]
                                          [--live-presets default,joints] [--loops 10] [--domain N]
+                                         [--output-spreads 0,1]
 
 Replay: `refiner --bag` in a fresh process (imports, body model and SMPL fits included), the wall time and
 the MPJPE it reports; baseline in the same run: the core Initialiser alone on the same frames, in-process,
@@ -16,7 +17,8 @@ last frame) to the moment the subscriber has received all of the window's output
 and /avatarpose/markers of its frames); both clocks are `time.time_ns()` on this machine. Reported as
 p50 / p99 / max over the windows, with the windows the refiner dropped (falling behind, `work_queue`)
 counted apart, and beside it the refiner's own figure (window complete -> published, from its
-diagnostics). JSON on the last line.
+diagnostics). `--output-spreads` repeats each live run per value of the refiner's `output_spread` (its
+output pacing), so paced and unpaced latencies compare within one run. JSON on the last line.
 """
 from __future__ import annotations
 
@@ -123,8 +125,10 @@ def end_to_end_latencies(sent: list[dict], received: list[dict], window: int) ->
             "windows_incomplete": len(windows) - len(done), "windows": windows}
 
 
-def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: int, idle_exit: float = 5.0) -> dict:
-    """One live run on loopback DDS domain `domain`: player, refiner and subscriber as three processes."""
+def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: int, idle_exit: float = 5.0,
+          output_spread: float | None = None) -> dict:
+    """One live run on loopback DDS domain `domain`: player, refiner and subscriber as three processes
+    (`output_spread`: the refiner's output pacing, default its config's)."""
     from avatarpose_ros.transports.dds_wire import LOOPBACK_XML
     (work / "dds.xml").write_text(LOOPBACK_XML)
     env = dict(os.environ, CYCLONEDDS_URI=(work / "dds.xml").as_uri(), PYTHONUNBUFFERED="1")
@@ -137,7 +141,8 @@ def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: i
     refiner = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--dds", *common, "--cameras",
                                 "cam0,cam1,cam2,cam3", "--window", str(window), "--stride", str(window),
                                 "--sensor-qos", "reliable", "--preset", preset, "--idle-exit", str(idle_exit),
-                                "--duration", "600"], env=env, stderr=subprocess.PIPE, text=True)
+                                "--duration", "600", *_spread_config(work, output_spread)],
+                               env=env, stderr=subprocess.PIPE, text=True)
     log_lines: list[str] = []
     matched = threading.Event()
 
@@ -171,6 +176,14 @@ def _live(bag: Path, work: Path, domain: int, preset: str, loops: int, window: i
     return result
 
 
+def _spread_config(work: Path, output_spread: float | None) -> list[str]:
+    if output_spread is None:
+        return []
+    config = work / f"spread_{output_spread:g}.yaml"
+    config.write_text(f"output_spread: {output_spread}\n")
+    return ["--config", str(config)]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m avatarpose_ros.tools.bench", description=__doc__.split("\n\n")[0])
     p.add_argument("--bag", type=Path, default=REPO / "bags" / "handshake_18_01_19_01")
@@ -182,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--window", type=int, default=4, help="frames per window (and stride) of the live runs")
     p.add_argument("--idle-exit", type=float, default=5.0,
                    help="seconds without input after which the live refiner finishes (after the last pass)")
+    p.add_argument("--output-spreads", default="",
+                   help="live runs per output_spread value, comma-separated (e.g. 0,1; default: the config's)")
     p.add_argument("--domain", type=int, default=150 + os.getpid() % 40,
                    help="DDS domain id of the first live run; each further run takes the next")
     args = p.parse_args(argv)
@@ -196,14 +211,18 @@ def main(argv: list[str] | None = None) -> int:
                 result["baseline"]["initialiser_s"] / result["replay_init"]["wall_s"], 2)
         if not args.skip_dds:
             result["live_dds"] = {}
-            for k, preset in enumerate(args.live_presets.split(",")):
-                live = _live(args.bag, Path(tmp), args.domain + k, preset, args.loops, args.window, args.idle_exit)
+            spreads = [float(x) for x in args.output_spreads.split(",")] if args.output_spreads else [None]
+            runs = [(preset, spread) for preset in args.live_presets.split(",") for spread in spreads]
+            for k, (preset, spread) in enumerate(runs):
+                live = _live(args.bag, Path(tmp), args.domain + k, preset, args.loops, args.window, args.idle_exit,
+                             spread)
                 lat = live["latency_ms"]
-                print(f"live, preset {preset}: end to end p50 {lat['p50']} ms, p99 {lat['p99']} ms, max {lat['max']} ms "
+                name = preset if spread is None else f"{preset}, output_spread {spread:g}"
+                print(f"live, preset {name}: end to end p50 {lat['p50']} ms, p99 {lat['p99']} ms, max {lat['max']} ms "
                       f"over {lat['n']} windows of {args.window} frames ({live['dropped_windows']} of {live['windows_in']} "
                       f"dropped); inside the refiner p50 {live['refiner_latency_ms']['p50']} ms")
-                result["live_dds"][preset] = {k2: v for k2, v in live.items() if k2 != "windows"}
-                result["live_dds"][preset]["per_window_end_to_end_ms"] = [
+                result["live_dds"][name] = {k2: v for k2, v in live.items() if k2 != "windows"}
+                result["live_dds"][name]["per_window_end_to_end_ms"] = [
                     None if w["end_to_end_ms"] is None else round(w["end_to_end_ms"], 1) for w in live["windows"]]
     print(json.dumps(result))
     return 0

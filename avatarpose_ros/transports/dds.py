@@ -26,6 +26,7 @@ from .dds_node import DdsNode
 log = logging.getLogger(__name__)
 
 NODE_NAME = "avatarpose_refiner"  # as the rclpy node
+MAX_WRITER_DEPTH = 64  # history of the output writers: the window, within reason (images on the overlay)
 FLUSH_TIMEOUT_S = 5.0  # at the end, how long the writers may wait for reliable readers' acknowledgements
 
 
@@ -37,8 +38,9 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
     if not config.cameras:
         raise RefinerError("--dds needs the camera namespaces: --cameras cam0,cam1,... (or `cameras` in --config)")
     node = DdsNode(domain, loopback=loopback, typestore=get_typestore(config.ros_distro), name=NODE_NAME)
-    for out in output_topics(config).values():  # a whole window kept for retransmission
-        node.publisher(out.topic, out.msgtype, out.qos, depth=max(QOS_PROFILES[out.qos].depth, config.window))
+    for out in output_topics(config).values():  # a whole window (up to 64 frames) kept for retransmission
+        node.publisher(out.topic, out.msgtype, out.qos,
+                       depth=max(QOS_PROFILES[out.qos].depth, min(config.window, MAX_WRITER_DEPTH)))
     # the source timestamp is the publish time, as rmw's; the header stamp stays the input frame's
     pipeline = RefinerPipeline(config, lambda topic, _type, _stamp, msg: node.publish(topic, msg),
                                threaded=True, block=False, typestore=node.store)
