@@ -68,3 +68,18 @@ def test_smallest_configuration_runs_end_to_end(sample_bag, loopback_env, monkey
     assert live["windows_in"] == 4 and live["windows_published"] + live["dropped_windows"] == 4
     assert live["windows_incomplete"] == 0 and live["latency_ms"]["n"] == live["windows_published"] >= 1
     assert 0 < live["latency_ms"]["p50"] <= live["latency_ms"]["p99"] <= live["latency_ms"]["max"]
+
+
+def test_pacing_bench_smallest_configuration_runs_end_to_end(sample_bag, loopback_env, monkeypatch, capsys):
+    """`tools.bench_pacing`: one run, one spread, one subscriber; it counts what a depth-10 subscriber got."""
+    pytest.importorskip("cyclonedds")
+    from avatarpose_ros.tools import bench_pacing
+
+    for key, value in loopback_env.items():
+        monkeypatch.setenv(key, value)
+    assert bench_pacing.main(["--bag", str(sample_bag), "--spreads", "1", "--callbacks-ms", "1", "--runs", "1",
+                              "--window", "4", "--loops", "1", "--domain", str(domain_id(8))]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    (run,) = result["runs"]["spread_1"]
+    assert result["frames"] == 16 and run["1ms"]["of"] == 16 and run["1ms"]["received"] == 16
+    assert run["1ms"]["window_span_ms"] >= 0
