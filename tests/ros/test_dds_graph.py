@@ -102,11 +102,11 @@ def test_node_is_announced_with_the_guids_of_its_endpoints_and_withdrawn_on_clos
 
     domain = domain_id(4 if distro == "humble" else 5)
     node = DdsNode(domain, loopback=True, typestore=get_typestore(distro), name="graph_probe", namespace="/studio")
-    probe = GraphProbe(domain, gid_bytes, configure=False)
     try:
         node.publisher("/avatarpose/people", "avatarpose_msgs/msg/SMPLPersonArray", "reliable")
         node.publisher("/tf_static", "tf2_msgs/msg/TFMessage", "static")
         node.subscribe("/cam0/keypoints", "avatarpose_msgs/msg/PersonKeypoints2DArray", lambda t, m: None)
+        probe = GraphProbe(domain, gid_bytes, configure=False)  # a late joiner: served by transient local
         info, ros_node, writers, readers = _wait_consistent(probe, "graph_probe", gid_bytes, timeout=20)
         assert ros_node.node_namespace == "/studio"
         _check_gids(info, ros_node, writers, readers, gid_bytes)
@@ -152,6 +152,9 @@ def test_refiner_on_dds_is_the_ros_node_avatarpose_refiner_with_all_its_endpoint
         assert topics(readers, node.reader_gid_seq) == sorted(
             [f"rt/{c}/{s}" for c in ("cam0", "cam1") for s in ("keypoints", "image_raw", "mask", "camera_info")]
             + ["rt/tf_static"])
+        people = next(e for e in writers.values() if e.topic_name == "rt/avatarpose/people")
+        assert people.qos[Policy.History] == Policy.History.KeepLast(16)  # a whole (default, 16-frame) window
+        assert people.qos[Policy.WriterDataLifecycle] == Policy.WriterDataLifecycle(autodispose=False)
     finally:
         refiner.kill()
         refiner.wait(timeout=10)
