@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import signal
 import threading
+from collections import Counter
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from rosbags.interfaces import Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.store import Typestore
 
+from .bag_losses import BagLosses, recorded_counts
 from .errors import BagError
 from .mcap_salvage import SalvageSource
 from .qos import QOS_PROFILES, default_qos_name
@@ -218,6 +220,7 @@ class BagReader:
             raise BagError(f"bag {self.path} does not exist")
         self.typestore = typestore if typestore is not None else get_typestore("humble")
         self.damage: str | None = None
+        self.losses = BagLosses()  # messages recorded in the bag but not read or not decoded, per topic
         self._reader: AnyReader | SalvageSource | None = None
         self._files: list[Path] = []
 
@@ -260,6 +263,8 @@ class BagReader:
             missing = metadata_problem if not (self.path / "metadata.yaml").is_file() else None
             self._note_damage(f"{exc} ({salvage.problem}); recovered the {salvage.message_count} "
                               f"messages before the damage", prefix=missing)
+            self.losses.note_salvage(recorded_counts(self.path / "metadata.yaml") if self.path.is_dir() else {},
+                                     {name: info.msgcount for name, info in salvage.topics.items()})
             return salvage
         if metadata_problem is not None:
             self._note_damage(f"read {', '.join(p.name for p in files)} directly", prefix=metadata_problem)
@@ -307,11 +312,16 @@ class BagReader:
         return sum(t.count for t in self.topics.values())
 
     def messages(self, topics: Iterable[str] | None = None, *, start_ns: int | None = None,
-                 stop_ns: int | None = None) -> Iterator[BagMessage]:
+                 stop_ns: int | None = None, skip_undecodable: bool = False) -> Iterator[BagMessage]:
         """Deserialised messages in time order, of `topics` (default all), with start_ns <= stamp < stop_ns.
 
+        A full pass (no start/stop) compares what the storage gave with the counts the bag recorded:
+        messages missing (a garbled chunk, which rosbags skips silently) are counted in `losses`, and so
+        are undecodable ones when `skip_undecodable` lets the pass go on past them.
+
         Raises:
-            BagError: a requested topic is not in the bag, or a message cannot be read or decoded.
+            BagError: a requested topic is not in the bag, storage past the last good message is unreadable,
+                or (unless `skip_undecodable`) a message cannot be decoded.
         """
         reader = self._require_open()
         available = reader.topics
@@ -325,19 +335,38 @@ class BagReader:
         if not connections:
             return
         stream = reader.messages(connections=connections, start=start_ns, stop=stop_ns)
+        expected = ({t: available[t].msgcount for t in {c.topic for c in connections}}
+                    if start_ns is None and stop_ns is None else {})
+        seen, undecodable = Counter(), Counter()
         while True:
             try:
                 connection, stamp, raw = next(stream)
             except StopIteration:
+                self._note_pass(expected, seen, undecodable)
                 return
             except Exception as exc:
+                self._note_pass(expected, seen, undecodable)
                 raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
+            seen[connection.topic] += 1
             try:
                 msg = reader.deserialize(raw, connection.msgtype)
             except Exception as exc:
-                raise BagError(f"bag {self.path}: topic {connection.topic} at {stamp} ns: cannot decode "
-                               f"{connection.msgtype}: {exc}") from exc
+                error = BagError(f"bag {self.path}: topic {connection.topic} at {stamp} ns: cannot decode "
+                                 f"{connection.msgtype}: {exc}")
+                if not skip_undecodable:
+                    raise error from exc
+                undecodable[connection.topic] += 1
+                self.losses.first_error.setdefault(connection.topic, f"first at {stamp} ns: {exc}")
+                log.warning("%s (skipped)", error)
+                continue
             yield BagMessage(connection.topic, connection.msgtype, stamp, msg)
+
+    def _note_pass(self, expected: dict[str, int], seen: Counter, undecodable: Counter) -> None:
+        before = self.losses.total
+        self.losses.note_pass(expected, seen, undecodable)
+        if (missing := sum(self.losses.unreadable.values())) and self.losses.total > before and self.damage is None:
+            self._note_damage(f"{missing} recorded messages could not be read (a damaged chunk): "
+                              + "; ".join(self.losses.describe()))
 
     def _require_open(self) -> AnyReader | SalvageSource:
         if self._reader is None:
