@@ -11,12 +11,12 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import logging
-import signal
 import sys
 from pathlib import Path
 
 from .config import RefinerConfig
-from .errors import RefinerError
+from .errors import InputUnusableError, RefinerError
+from .exits import EXIT_TABLE, ExitStatus, signal_of, status_of_signal, stop_on_signals
 
 EPILOG = """\
 transports:
@@ -33,7 +33,7 @@ tools:
 outputs: /avatarpose/people (avatarpose_msgs/SMPLPersonArray), /avatarpose/markers (visualization_msgs/
   MarkerArray), /tf (body_<id>, REP-155), /avatarpose/overlay (sensor_msgs/Image), /diagnostics.
   View them in Foxglove (config/foxglove_layout.json) or RViz (config/avatarpose.rviz); docs/ros.md.
-"""
+""" + EXIT_TABLE
 
 
 def _cameras(text: str) -> list[str]:
@@ -93,6 +93,7 @@ def load_config(args: argparse.Namespace) -> RefinerConfig:
 def print_summary(run) -> None:
     """The end-of-run summary of a bag run (stdout: this is the CLI's result)."""
     state = "interrupted" if run.interrupted else "stopped early" if run.error else "done"
+    status = run.exit_status
     print(f"refiner {state}: {run.published}/{run.frames} frames, {run.people} person-frames, {run.tracks} tracks, "
           f"cameras {', '.join(run.cameras)}, {run.seconds:.1f} s ({run.published / max(run.seconds, 1e-9):.1f} frames/s, "
           f"start-up {run.startup_s:.1f} s)")
@@ -106,14 +107,23 @@ def print_summary(run) -> None:
         if volume is not None:
             print(f"  {stage}: interpenetration {volume:.1f} cm^3 per frame (volume shared by different people's meshes)")
     for warning in run.warnings:
-        print(f"  warning: {warning}")
+        if warning not in run.lost:
+            print(f"  warning: {warning}")
+    if run.lost:
+        print(f"  input salvaged: {run.lost_messages} input messages lost or unused" if run.lost_messages
+              else "  input salvaged")
+    for item in run.lost:
+        print(f"  lost: {item}")
     if run.error:
         print(f"  error: {run.error}")
+    if status == ExitStatus.NOTHING_USABLE:
+        print("  nothing usable: no frame could be assembled from the input")
     print(f"  output bag: {run.output}")
     if run.picture:
         print(f"  picture:    {run.picture}")
     print(f"  view: foxglove-studio (open {run.output}, layout config/foxglove_layout.json), or "
           f"`ros2 bag play {run.output}` with `rviz2 -d config/avatarpose.rviz`")
+    print(f"  exit status: {int(status)} ({status.name.lower().replace('_', ' ')}; refiner --help lists them)")
 
 
 def _run_bag(args, config) -> int:
@@ -122,17 +132,20 @@ def _run_bag(args, config) -> int:
         raise RefinerError("--bag needs --out OUT (the output bag to write)")
     run = run_bag(args.bag, args.out, config, copy_inputs=args.copy_inputs, progress=not args.no_progress)
     print_summary(run)
-    return 130 if run.interrupted else 1 if run.error else 0
-
-
-def _interrupt(signum, _frame) -> None:
-    """`kill` (SIGTERM) unwinds as Ctrl-C does, so partial outputs are finished or removed, never left behind."""
-    raise KeyboardInterrupt(f"signal {signum}")
+    return run.exit_status
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    signal.signal(signal.SIGTERM, _interrupt)
+    """Run the refiner; the exit status is one of `ExitStatus` (the table in `refiner --help`).
+
+    SIGINT and SIGTERM unwind the run (partial outputs are finished, never left half-written), whatever
+    disposition the parent process left: a background shell starts its children with SIGINT ignored.
+    """
+    with stop_on_signals():
+        return _main(list(sys.argv[1:] if argv is None else argv))
+
+
+def _main(argv: list[str]) -> int:
     if argv and argv[0] in ("play", "listen"):
         module = importlib.import_module(f".tools.{'play_bag' if argv[0] == 'play' else 'listen'}", __package__)
         return module.main(argv[1:])
@@ -156,15 +169,18 @@ def main(argv: list[str] | None = None) -> int:
                   "refiner`\n  - without ROS, live over DDS (ROS 2 wire format): refiner --dds --cameras cam0,cam1,...\n"
                   "  - on a recorded bag: refiner --bag IN --out OUT\nSee refiner --help and docs/ros.md.",
                   file=sys.stderr)
-            return 2
+            return ExitStatus.USAGE
         from .transports.rclpy_node import main as node_main
         return node_main(ros_args)
+    except InputUnusableError as exc:
+        print(f"refiner: nothing usable in the input: {exc}", file=sys.stderr)
+        return ExitStatus.NOTHING_USABLE
     except RefinerError as exc:
         print(f"refiner: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
+        return ExitStatus.ERROR
+    except KeyboardInterrupt as exc:
         print("refiner: interrupted", file=sys.stderr)
-        return 130
+        return status_of_signal(signal_of(exc))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,8 @@ from avatarpose_core.rosmsg import BagError, BagReader, BagWriter, RosMsgError, 
 from avatarpose_core.rosmsg.qos import qos_name_of
 
 from ..config import RefinerConfig
-from ..errors import RefinerError
+from ..errors import InputUnusableError, RefinerError
+from ..exits import ExitStatus, signal_of, status_of_signal
 from ..evaluation import GroundTruthScore, mean_shared_volume, score_against_ground_truth
 from ..overlay import draw_people, side_by_side
 from ..pipeline import RefinerPipeline
@@ -46,13 +47,28 @@ class BagRun:
     seconds: float = 0.0
     startup_s: float = 0.0
     interrupted: bool = False
+    signal: int | None = None           # the signal that interrupted the run (SIGINT, SIGTERM)
     error: str | None = None
     input_damage: str | None = None
     warnings: list[str] = field(default_factory=list)
+    lost: list[str] = field(default_factory=list)   # what of the input was lost: storage, messages, topics
+    lost_messages: int = 0              # input messages recorded in the bag but not read, decoded or used
+    lost_by_topic: dict[str, int] = field(default_factory=dict)  # of those, the unread or undecodable ones
     scores: dict[str, GroundTruthScore | None] = field(default_factory=dict)
     results: list[PeopleFrame] = field(default_factory=list)
     penetration: dict = field(default_factory=dict)   # stage -> mean cm^3 shared by different people (or None)
     pipeline: RefinerPipeline | None = None
+
+    @property
+    def exit_status(self) -> ExitStatus:
+        """What the run's exit says (avatarpose_ros.exits): a signal, a crash, nothing usable, losses, or clean."""
+        if self.interrupted:
+            return status_of_signal(self.signal or 2)
+        if self.error:
+            return ExitStatus.ERROR
+        if self.frames == 0:
+            return ExitStatus.NOTHING_USABLE
+        return ExitStatus.SALVAGED if self.lost else ExitStatus.OK
 
 
 def picture_path(out: Path) -> Path:
@@ -83,16 +99,16 @@ def usable_cameras(topics: dict[str, object], config: RefinerConfig, warnings: l
             continue
         usable.append(camera)
     if not usable:
-        raise RefinerError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'}); "
+        raise InputUnusableError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'}); "
                            f"it has topics {', '.join(sorted(topics))}")
     if len(usable) < 2 and not config.people_in_topic:
         warnings.append(f"only one usable camera ({usable[0]}): people cannot be triangulated from a single view, "
                         "so none will be found")
         log.warning(warnings[-1])
     if not config.calibration and "/tf_static" not in topics:
-        raise RefinerError("the bag has no /tf_static (camera poses); give a calibration folder (--calibration)")
+        raise InputUnusableError("the bag has no /tf_static (camera poses); give a calibration folder (--calibration)")
     if config.people_in_topic and config.people_in_topic not in topics:
-        raise RefinerError(f"topic {config.people_in_topic} (people_in_topic) is not in the bag")
+        raise InputUnusableError(f"topic {config.people_in_topic} (people_in_topic) is not in the bag")
     return usable
 
 
@@ -101,7 +117,8 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
     """Run the refiner over every frame of `bag_in`, writing the outputs (and the inputs, if asked) to `bag_out`.
 
     Raises:
-        RefinerError: `bag_out` (or its picture) exists, the input is unusable, a stage is unavailable.
+        RefinerError: `bag_in` does not exist, `bag_out` (or its picture) exists, a stage is unavailable.
+        InputUnusableError: `bag_in` is not a readable bag, or has no usable camera or calibration.
         KeyboardInterrupt is caught: the run ends with `interrupted` set and a valid output bag.
     """
     start = time.perf_counter()
@@ -110,16 +127,19 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
     for target in (bag_out, picture):
         if target.exists():
             raise RefinerError(f"{target} exists already; not overwriting it")
+    if not bag_in.exists():
+        raise RefinerError(f"input bag {bag_in} does not exist")
     try:
         reader = BagReader(bag_in).open()
     except BagError as exc:
-        raise RefinerError(str(exc)) from exc
+        raise InputUnusableError(str(exc)) from exc
     store = get_typestore()
     try:
         topics = reader.topics
         run = BagRun(bag_in, bag_out, None, config, [], input_damage=reader.damage)
         if reader.damage:
             run.warnings.append(f"input bag damaged: {reader.damage}")
+        wanted_cameras = config.cameras or discover_cameras(topics, config)
         run.cameras = usable_cameras(topics, config, run.warnings)
         config = config.replace(cameras=run.cameras)
         run.config = config
@@ -139,9 +159,11 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
             truth: dict[int, PeopleFrame] = {}
             run.startup_s = time.perf_counter() - start
             frames_total = _expected_frames(topics, pipeline)
+            last_stamp = 0
             with tqdm(total=frames_total, unit="frame", desc="refiner", disable=not progress) as bar:
                 try:
-                    for topic, _, stamp, msg in reader.messages(wanted):
+                    for topic, _, stamp, msg in reader.messages(wanted, skip_undecodable=True):
+                        last_stamp = max(last_stamp, stamp)
                         if topic in copied:
                             writer.write(topic, stamp, msg)
                         if topic == GROUND_TRUTH_TOPIC:
@@ -150,20 +172,22 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                             pipeline.feed(topic, msg)
                             bar.update(pipeline.stats.frames - bar.n)
                     pipeline.finish()
-                except (BagError, RosMsgError) as exc:
-                    run.error = f"{exc}; kept every frame finished before it"
-                    log.error(run.error)
+                except (BagError, RosMsgError) as exc:  # damage past the last good message: the rest is lost
+                    run.lost.append(f"{exc}; the rest of the bag was not read, every frame before it was kept")
+                    log.error(run.lost[-1])
                     pipeline.finish()  # what was read before the damage is still processed
                 except Exception as exc:  # a crash mid-run: stop, keep the bag valid with what is finished
                     run.error = f"{type(exc).__name__}: {exc}; stopped after {pipeline.stats.published} frames"
                     log.exception("refiner failed on %s", bag_in)
-                except KeyboardInterrupt:
-                    run.interrupted = True
+                except KeyboardInterrupt as exc:
+                    run.interrupted, run.signal = True, signal_of(exc)
                     log.warning("interrupted: closing %s with the %d frames finished", bag_out,
                                 pipeline.stats.published)
                 bar.update(pipeline.stats.frames - bar.n)
-        run.results = pipeline.results or []
-        _fill_counts(run, pipeline)
+            run.results = pipeline.results or []
+            _fill_counts(run, pipeline)
+            brief = _note_losses(run, reader, pipeline, [c for c in wanted_cameras if c not in run.cameras])
+            _publish_run_status(run, pipeline, last_stamp, brief)
         body_model = None   # loaded once, only where some stage fitted SMPL people
         for stage, frames in (pipeline.stage_results or {config.stage: run.results}).items():
             run.scores[stage] = score_against_ground_truth(frames, truth, int(config.slop * 1e9))
@@ -210,8 +234,52 @@ def _add_truth(truth: dict[int, PeopleFrame], msg, run: BagRun) -> None:
         frame = people_from_msg(msg, len(truth), topic=GROUND_TRUTH_TOPIC)
     except RosMsgError as exc:
         run.warnings.append(str(exc))
+        run.lost.append(str(exc))
+        run.lost_messages += 1
         return
     truth[frame.stamp_ns] = frame
+
+
+def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left_out: list[str]) -> list[str]:
+    """Name in `run.lost` what of the input was not used: damaged storage, unread, undecodable or dropped
+    messages, cameras whose topics are missing. A run that lost anything exits with status 3.
+
+    Returns the same, briefly ("topic: what xN"), for the final /diagnostics message."""
+    brief = [f"{GROUND_TRUTH_TOPIC}: undecodable x{len(run.lost)}"] if run.lost else []
+    if reader.damage:
+        run.input_damage = reader.damage
+        run.lost.insert(0, f"input storage damaged: {reader.damage}")
+        brief.insert(0, "input storage damaged")
+    run.lost.extend(reader.losses.describe())
+    run.lost_messages += reader.losses.total
+    run.lost_by_topic = reader.losses.by_topic
+    brief.extend(f"{topic}: lost x{count}" for topic, count in run.lost_by_topic.items())
+    if left_out:
+        run.lost.append(f"camera(s) {', '.join(left_out)}: topics missing from the bag, left out")
+        brief.append(f"cameras {', '.join(left_out)} left out")
+    for key, count in pipeline.assembler.problems.items():
+        run.lost.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")
+        run.lost_messages += count
+        brief.append(f"{key} x{count}")
+    if pipeline.stats.out_of_order:
+        run.lost.append(f"{pipeline.stats.out_of_order} frames out of stamp order dropped")
+        run.lost_messages += pipeline.stats.out_of_order
+        brief.append(f"{pipeline.stats.out_of_order} frames out of order")
+    return brief
+
+
+def _publish_run_status(run: BagRun, pipeline: RefinerPipeline, stamp_ns: int, brief: list[str]) -> None:
+    """The last /diagnostics of the output bag: the run's exit status and what was lost, for tools reading it."""
+    status = run.exit_status
+    level = 0 if status == ExitStatus.OK else 1 if status in (ExitStatus.SALVAGED, ExitStatus.SIGINT,
+                                                               ExitStatus.SIGTERM) else 2
+    message = {ExitStatus.OK: "run complete", ExitStatus.SALVAGED: "input salvaged: " + "; ".join(brief),
+               ExitStatus.NOTHING_USABLE: "nothing usable in the input: no frame assembled",
+               ExitStatus.ERROR: f"run failed: {run.error}"}.get(status, "run interrupted")
+    values = {"exit_status": int(status), "status": status.name.lower(), "frames": run.frames,
+              "published": run.published, "lost_messages": run.lost_messages,
+              **{f"lost {i + 1}": text for i, text in enumerate(run.lost)}}
+    pipeline.outputs.publish_diagnostics(stamp_ns, level, message, values)
 
 
 def _fill_counts(run: BagRun, pipeline: RefinerPipeline) -> None:

@@ -14,6 +14,7 @@ from avatarpose_core.rosmsg.qos import default_qos_name
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
+from ..exits import ExitStatus, live_losses, live_status
 from ..pipeline import RefinerPipeline
 from ..topics import output_topics
 from .dds_node import DdsNode
@@ -22,9 +23,9 @@ log = logging.getLogger(__name__)
 
 
 def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float | None = None,
-            loopback: bool = False, idle_exit: float | None = None) -> int:
-    """The refiner live on DDS until Ctrl-C, `duration` seconds, or `idle_exit` seconds without input after
-    the first message. Returns the process exit code."""
+            loopback: bool = False, idle_exit: float | None = None) -> ExitStatus:
+    """The refiner live on DDS until Ctrl-C (or SIGTERM), `duration` seconds, or `idle_exit` seconds without
+    input after the first message. Returns the exit status: 0, or 3 when input or windows were lost."""
     domain = int(os.environ.get("ROS_DOMAIN_ID", 0)) if domain is None else domain
     if not config.cameras:
         raise RefinerError("--dds needs the camera namespaces: --cameras cam0,cam1,... (or `cameras` in --config)")
@@ -66,7 +67,7 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
         pipeline.finish(timeout=30)
         pipeline.close()
         _log_timings(pipeline)
-    return 0
+    return live_status(live_losses(pipeline, node.decode_errors), log)
 
 
 def _log_timings(pipeline: RefinerPipeline) -> None:

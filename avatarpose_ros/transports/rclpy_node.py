@@ -30,6 +30,7 @@ from avatarpose_core.rosmsg.typestore import DISTROS
 
 from ..config import RefinerConfig
 from ..errors import RefinerError
+from ..exits import ExitStatus, live_losses, live_status
 from ..pipeline import RefinerPipeline
 from ..topics import output_topics
 
@@ -108,8 +109,11 @@ class RefinerNode(Node):
         self._publishers[topic].publish(bytes(self.store.serialize_cdr(msg, msgtype)))
 
 
-def main(argv: list[str] | None = None) -> int:
-    """`ros2 run avatarpose_ros refiner [--ros-args ...]`."""
+def main(argv: list[str] | None = None) -> ExitStatus:
+    """`ros2 run avatarpose_ros refiner [--ros-args ...]`. SIGINT and SIGTERM (rclpy's handlers) end it
+    cleanly with 0, as any rclpy node; 3 when input or windows were lost, 1 on a configuration error."""
+    from rclpy.executors import ExternalShutdownException
+
     rclpy.init(args=sys.argv if argv is None else [sys.argv[0], *argv])
     node = None
     try:
@@ -117,8 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.spin(node)
     except RefinerError as exc:
         print(f"refiner: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
+        return ExitStatus.ERROR
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
@@ -126,4 +130,4 @@ def main(argv: list[str] | None = None) -> int:
             node.pipeline.close()
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return live_status(live_losses(node.pipeline), log) if node is not None else ExitStatus.OK
