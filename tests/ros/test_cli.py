@@ -13,6 +13,12 @@ from avatarpose_core.rosmsg import BagReader
 from avatarpose_ros.cli import main
 
 
+def _ignore_signals() -> None:
+    """As a background shell starts its children: SIGINT (and here SIGTERM too) ignored, kept across exec."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def test_without_rclpy_and_without_a_transport_it_says_how_to_run(capsys):
     assert main([]) == 2
     err = capsys.readouterr().err
@@ -45,10 +51,11 @@ def test_dds_without_cameras_says_what_to_give(capsys):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
 def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, tmp_path, signum):
+    """Started with both signals ignored, as from a background shell: the refiner handles them itself."""
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--bag", str(sample_bag), "--out", str(out),
                              "--window", "2", "--stride", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"), preexec_fn=_ignore_signals)
     os.set_blocking(proc.stderr.fileno(), False)
     seen, deadline = b"", time.monotonic() + 120
     while b" 2/16" not in seen and time.monotonic() < deadline and proc.poll() is None:
@@ -57,10 +64,34 @@ def test_ctrl_c_mid_run_leaves_a_valid_bag_with_the_finished_frames(sample_bag, 
     assert b" 2/16" in seen, seen.decode(errors="replace")
     proc.send_signal(signum)  # during the second window's SMPL fit
     stdout, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stdout
-    assert b"refiner interrupted" in stdout
+    assert proc.returncode == 128 + signum, stdout  # 130 for SIGINT, 143 for SIGTERM
+    assert b"refiner interrupted" in stdout and f"exit status: {128 + signum}".encode() in stdout
     with BagReader(out) as bag:
         assert bag.damage is None
         count = bag.topics["/avatarpose/people"].count
         assert count % 2 == 0 and 2 <= count < 16  # whole windows only
         assert len(list(bag.messages(["/avatarpose/markers"]))) == count
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill"])
+def test_the_live_dds_refiner_ends_cleanly_on_ctrl_c_and_kill(loopback_env, signum):
+    """A live node's normal end is a signal (ros2 launch sends SIGINT): exit 0 after a clean shutdown, even
+    when started with both signals ignored."""
+    from ros_dds_ids import domain_id
+
+    proc = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--dds", "--loopback", "--domain",
+                             str(domain_id(7 + (signum == signal.SIGTERM))), "--cameras", "cam0,cam1", "--preset", "joints"],
+                            stderr=subprocess.PIPE, env=loopback_env, preexec_fn=_ignore_signals)
+    os.set_blocking(proc.stderr.fileno(), False)
+    seen, deadline = b"", time.monotonic() + 60
+    while b"refiner on DDS domain" not in seen and time.monotonic() < deadline and proc.poll() is None:
+        seen += proc.stderr.read() or b""
+        time.sleep(0.05)
+    assert b"refiner on DDS domain" in seen, seen.decode(errors="replace")
+    proc.send_signal(signum)
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, (seen + err).decode(errors="replace")
+    assert b"interrupted" in seen + err and b"lost:" not in seen + err

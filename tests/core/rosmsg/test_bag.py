@@ -120,8 +120,10 @@ def test_a_with_body_that_raises_still_leaves_a_complete_bag(store, tmp_path, in
 
 
 _RECORDER = """
+import signal
 import sys
 import numpy as np
+signal.signal(signal.SIGINT, signal.default_int_handler)  # a recorder handles Ctrl-C, whatever it inherited
 from avatarpose_core.rosmsg import BagWriter, rgb_to_image
 image = np.zeros((240, 320, 3), np.uint8)
 with BagWriter(sys.argv[1], storage=sys.argv[2]) as bag:
@@ -137,7 +139,8 @@ with BagWriter(sys.argv[1], storage=sys.argv[2]) as bag:
 
 def test_ctrl_c_on_a_real_recording_process_leaves_a_complete_bag(tmp_path):
     path = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, "-c", _RECORDER, str(path), "mcap"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", _RECORDER, str(path), "mcap"], stdout=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # as a background shell does
     try:
         assert proc.stdout.readline().strip() == "recording"
         time.sleep(0.3)
@@ -153,7 +156,15 @@ def test_ctrl_c_on_a_real_recording_process_leaves_a_complete_bag(tmp_path):
     assert stamps == list(range(len(stamps)))  # nothing lost or half-written before the interrupt
 
 
-def test_ctrl_c_inside_a_write_is_raised_after_the_record_is_complete():
+@pytest.fixture
+def ctrl_c_raises():
+    """Python's Ctrl-C handler for one test, whatever this process inherited (SIG_IGN from a background shell)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_inside_a_write_is_raised_after_the_record_is_complete(ctrl_c_raises):
     finished = []
     with pytest.raises(KeyboardInterrupt):
         with _interrupts_deferred():
