@@ -51,7 +51,10 @@ def _matrix(fs: cv2.FileStorage, key: str, sizes: tuple[int, ...], path: Path, n
         if required:
             raise CalibrationError(f"{path}: camera {name!r}: missing field {key!r}")
         return None
-    m = node.mat()
+    try:
+        m = node.mat()
+    except cv2.error:  # a scalar, string or map where a matrix belongs: cv2 asserts deep inside
+        m = None
     if m is None:
         raise CalibrationError(f"{path}: camera {name!r}: field {key!r} is not an opencv-matrix")
     m = np.asarray(m, dtype=np.float64).reshape(-1)
