@@ -40,8 +40,9 @@ def read_model_arrays(path: str | Path) -> dict[str, Any]:
         try:
             with np.load(path, allow_pickle=False) as npz:
                 raw = {k: npz[k] for k in npz.files}
-        except (OSError, ValueError, zipfile.BadZipFile) as exc:
-            raise BodyModelError(f"{path}: cannot read body model .npz (object arrays refused): {exc}") from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise BodyModelError(f"{path}: cannot read body model .npz (object arrays refused): "
+                                 f"{type(exc).__name__}: {exc}") from None
     elif suffix == ".pkl":
         raw = load_smpl_pickle(path)
     else:
@@ -74,6 +75,7 @@ def read_model_arrays(path: str | Path) -> dict[str, Any]:
         arrays["vertex_ids"] = dict(zip((str(n) for n in np.asarray(raw["vertex_id_names"])),
                                         (int(i) for i in np.asarray(raw["vertex_ids"]))))
     _check_shapes(path, arrays)
+    _check_finite(path, arrays)
     return arrays
 
 
@@ -85,8 +87,8 @@ def read_regressor_file(path: str | Path, num_vertices: int) -> dict[str, np.nda
     try:
         with np.load(path, allow_pickle=False) as npz:
             raw = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise BodyModelError(f"{path}: cannot read keypoint regressor .npz: {exc}") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise BodyModelError(f"{path}: cannot read keypoint regressor .npz: {type(exc).__name__}: {exc}") from None
     out = {}
     for key, value in raw.items():
         name = key[len(REGRESSOR_PREFIX):] if key.startswith(REGRESSOR_PREFIX) else key
@@ -95,8 +97,18 @@ def read_regressor_file(path: str | Path, num_vertices: int) -> dict[str, np.nda
         expected = (len(JOINT_SETS[name]), num_vertices)
         if value.shape != expected:
             raise BodyModelError(f"{path}: regressor {key!r} has shape {value.shape}, expected {expected}")
+        if not np.issubdtype(value.dtype, np.number) or not np.isfinite(value).all():
+            raise BodyModelError(f"{path}: regressor {key!r} must hold finite numbers, got dtype {value.dtype}"
+                                 + (" with non-finite values" if np.issubdtype(value.dtype, np.number) else ""))
         out[name] = value.astype(np.float64)
     return out
+
+
+def _check_finite(path: Path, a: dict[str, Any]) -> None:
+    """NaN or inf in a model array would turn every mesh and joint it touches into NaN, silently."""
+    for key, value in a.items():
+        if isinstance(value, np.ndarray) and value.dtype.kind == "f" and not np.isfinite(value).all():
+            raise BodyModelError(f"{path}: {key} has {int((~np.isfinite(value)).sum())} non-finite values")
 
 
 def _check_shapes(path: Path, a: dict[str, Any]) -> None:
