@@ -53,7 +53,8 @@ def _core_baseline(bag: Path) -> dict:
     from avatarpose_core.body import load_body_model
     from avatarpose_core.init.initialiser import InitConfig, Initialiser
     from avatarpose_core.rosmsg import read_capture_bag  # the plain reader, no refiner transport code
-    cameras, frames, _ = read_capture_bag(bag)
+    capture = read_capture_bag(bag)
+    cameras, frames = capture.cameras, capture.frames
     body = load_body_model()
     t0 = time.perf_counter()
     Initialiser(cameras, InitConfig(), body_model=body).process_window(frames)

@@ -60,7 +60,9 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
     from avatarpose_core.body import load_body_model
     from avatarpose_core.init.initialiser import InitConfig, Initialiser
 
-    cameras, frames, truth = read_capture_bag(sample_bag)  # rosmsg alone, no avatarpose_ros code
+    capture = read_capture_bag(sample_bag)  # rosmsg alone, no avatarpose_ros code
+    cameras, frames, truth = capture.cameras, capture.frames, capture.ground_truth
+    assert capture.damage is None
     body = load_body_model()
     direct = Initialiser(cameras, InitConfig(), body_model=body).process_window(frames)
     with BagReader(replay.output) as out:   # what a downstream consumer reads, not the in-memory results
