@@ -277,6 +277,10 @@ class BagReader:
             reader.open()
         except Exception as exc:  # rosbags raises ReaderError, AnyReaderError, sqlite errors, OSError ...
             raise BagError(f"bag {where}: {exc}") from exc
+        if bad := [c for c in reader.connections if isinstance(c.msgcount, bool) or not isinstance(c.msgcount, int)
+                   or c.msgcount < 0]:
+            reader.close()
+            raise BagError(f"bag {where}: message_count of topic {bad[0].topic} is {bad[0].msgcount!r}, not a count")
         return reader
 
     def _note_damage(self, text: str, prefix: str | None = None) -> None:

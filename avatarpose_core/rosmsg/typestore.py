@@ -8,6 +8,7 @@ without any generated code to regenerate.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import sys
 from functools import lru_cache
@@ -75,12 +76,24 @@ def read_msg_types(msg_dir: Path) -> dict:
         path = msg_dir / f"{name}.msg"
         try:
             text = path.read_text(encoding="utf-8")
-            types.update(get_types_from_msg(text, f"{PACKAGE}/msg/{name}"))
+            parsed = get_types_from_msg(text, f"{PACKAGE}/msg/{name}")
         except OSError as exc:
             raise RosMsgError(f"cannot read message definition {path}: {exc}") from exc
         except Exception as exc:  # rosbags raises TypesysError or parser errors
             raise RosMsgError(f"message definition {path} does not parse: {exc}") from exc
+        _check_definition(path, parsed)
+        types.update(parsed)
     return types
+
+
+def _check_definition(path: Path, parsed: dict) -> None:
+    """Every message of ours has fields and finite constants: an empty or NaN one is a damaged file."""
+    for msgtype, (constants, fields) in parsed.items():
+        if not fields:
+            raise RosMsgError(f"message definition {path}: {msgtype} defines no fields (an empty or damaged file)")
+        for const_name, const_type, value in constants:
+            if const_type.startswith("float") and not math.isfinite(float(value)):
+                raise RosMsgError(f"message definition {path}: constant {const_name} is {value}, not a finite number")
 
 
 @lru_cache(maxsize=None)
