@@ -127,6 +127,8 @@ class RefinerConfig:
             elif isinstance(default, (int, float)) and not isinstance(default, bool):
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
                     raise RefinerError(f"{source}: {key} must be a number, got {value!r}")
+                if value != value:  # NaN passes every range check below and breaks what uses it
+                    raise RefinerError(f"{source}: {key} must be a number, got NaN")
                 if isinstance(default, int) and not float(value).is_integer():
                     raise RefinerError(f"{source}: {key} must be an integer, got {value!r}")
                 value = type(default)(value)
@@ -143,9 +145,12 @@ class RefinerConfig:
         """Load `path`: plain `key: value`, or ROS 2's `node_name: {ros__parameters: {...}}` layout."""
         path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-        except (OSError, yaml.YAMLError) as exc:
+            text = path.read_text(encoding="utf-8")
+            data = yaml.safe_load(text) or {}
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
             raise RefinerError(f"cannot read refiner parameters {path}: {exc}") from exc
+        if not text:  # what a failed copy or write leaves; a file of comments only is the defaults
+            raise RefinerError(f"{path}: the parameters file is empty")
         if not isinstance(data, dict):
             raise RefinerError(f"{path}: expected a mapping of parameters, got {type(data).__name__}")
         if len(data) == 1 and isinstance(next(iter(data.values())), dict):
