@@ -48,7 +48,7 @@ from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 from avatarpose_core.metrics import group_by_frame, shelf_pcp
-from avatarpose_core.shared_data import SHARED_DATA
+from avatarpose_core.shared_data import SHARED_DATA, read_arrays
 
 log = logging.getLogger(__name__)
 
@@ -179,10 +179,10 @@ def main(argv: list[str] | None = None) -> dict:
     cpu_fps = [num_frames / cpu for _, _, cpu in runs]
     t0 = time.perf_counter()
     joints, frame, track = shelf_predictions(seq, args.head_rule)
-    gt_file = np.load(args.data / "shelf_gt_frames300_600_mm.npz")
+    gt_file = read_arrays(args.data / "shelf_gt_frames300_600_mm.npz", ("gt", "frames"), finite=("frames",))
     gt, frames = gt_file["gt"], gt_file["frames"]
     ours = shelf_pcp(group_by_frame(joints, frame, frames), gt)
-    peer = np.load(args.data / "pred_4DA_shelf14_mm.npz")
+    peer = read_arrays(args.data / "pred_4DA_shelf14_mm.npz", ("joints", "frame"), finite=("frame",))
     theirs = shelf_pcp(group_by_frame(peer["joints"], peer["frame"], frames), gt)
     score_s = time.perf_counter() - t0
     log.info("Shelf, %d frames, %d views, head rule %r", num_frames, len(names), args.head_rule)

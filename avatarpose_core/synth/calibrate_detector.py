@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from avatarpose_core.cameras import read_4da_calibration
-from avatarpose_core.shared_data import SHARED_DATA
+from avatarpose_core.shared_data import SHARED_DATA, read_arrays
 from avatarpose_core.synth.detector_stats import LIMB_JOINTS, DetectionTally, candidates_from_people, limb_indices
 from avatarpose_core.synth.errors import SynthError
 
@@ -52,8 +52,7 @@ def real_statistics(data_dir: Path = DEFAULT_DATA) -> dict[str, float]:
     gt_file = root / "shelf_gt_frames300_600_mm.npz"
     if not gt_file.exists():
         raise SynthError(f"{gt_file}: Shelf ground truth not found")
-    with np.load(gt_file, allow_pickle=False) as data:
-        gt = data["gt"] / 1000.0  # (4 actors, F, 14, 3) metres, NaN where absent
+    gt = read_arrays(gt_file, ("gt",))["gt"] / 1000.0  # (4 actors, F, 14, 3) metres, NaN where absent
     cameras = read_4da_calibration(root / "shelf" / "calibration.json")
     tally = DetectionTally()
     body25 = limb_indices("body25")

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from avatarpose_core.shared_data import SharedDataError, read_arrays
 from avatarpose_core.body import BodyModelError, load_body_model
 from avatarpose_core.body.model_file import OPEN_MODEL_PATH, read_model_arrays, read_regressor_file
 from avatarpose_core.cameras import (CalibrationError, read_4da_calibration, read_opencv_calibration,
@@ -184,6 +185,12 @@ READERS: dict[str, Reader] = {
     "openpose detections": Reader(
         InitError, lambda d: _text(d / "0.txt", DETECTIONS), lambda p: read_detections(p, 640, 480),
         lambda p: _json({"frames": []}, p), lambda p: p.write_text(DETECTIONS.replace("0.25", "nan"))),
+    "benchmark arrays .npz": Reader(
+        SharedDataError, lambda d: _save_npz(d / "shelf_gt_frames300_600_mm.npz", {"gt": np.zeros((4, 3, 14, 3)),
+                                                                                  "frames": np.arange(3)}),
+        lambda p: read_arrays(p, ("gt", "frames"), finite=("frames",)),
+        lambda p: _save_npz(p, {"gt": np.zeros(3), "frames": np.array(["300", "301"])}),
+        lambda p: _save_npz(p, {"gt": np.zeros(3), "frames": np.array([300.0, np.nan])})),
     "bvh motion": Reader(
         BVHError, lambda d: _text(d / "18_01.bvh", BVH), read_bvh, lambda p: _json({"HIERARCHY": []}, p),
         lambda p: p.write_text(BVH.replace("1 10 0 90", "1 nan 0 90"))),
