@@ -26,7 +26,7 @@ from rosbags.typesys.store import Typestore
 
 from .bag_losses import BagLosses, recorded_counts
 from .errors import BagError
-from .mcap_salvage import SalvageSource
+from .mcap_salvage import SalvageSource, resume_after
 from .qos import QOS_PROFILES, default_qos_name
 from .typestore import get_typestore
 
@@ -321,7 +321,8 @@ class BagReader:
 
         A full pass (no start/stop) compares what the storage gave with the counts the bag recorded:
         messages missing (a garbled chunk, which rosbags skips silently) are counted in `losses`, and so
-        are undecodable ones when `skip_undecodable` lets the pass go on past them.
+        are undecodable ones when `skip_undecodable` lets the pass go on past them. Where rosbags stops
+        inside an MCAP file (a chunk that does not decompress), the stream reader goes on past that chunk.
 
         Raises:
             BagError: a requested topic is not in the bag, storage past the last good message is unreadable,
@@ -342,6 +343,7 @@ class BagReader:
         expected = ({t: available[t].msgcount for t in {c.topic for c in connections}}
                     if start_ns is None and stop_ns is None else {})
         seen, undecodable = Counter(), Counter()
+        deserialize, last, at_last = reader.deserialize, -1, set()  # time order: what was given at `last`
         while True:
             try:
                 connection, stamp, raw = next(stream)
@@ -349,11 +351,21 @@ class BagReader:
                 self._note_pass(expected, seen, undecodable)
                 return
             except Exception as exc:
-                self._note_pass(expected, seen, undecodable)
-                raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
+                resumed = None if isinstance(reader, SalvageSource) or len(self._files) != 1 else \
+                    resume_after(self._files[0], {c.topic for c in connections}, last, at_last, start_ns, stop_ns)
+                if resumed is None:
+                    self._note_pass(expected, seen, undecodable)
+                    raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
+                reader, stream = resumed
+                deserialize = reader.deserialize
+                log.warning("bag %s: %s; reading on past the damaged chunk", self.path, exc)
+                continue
+            if stamp != last:
+                last, at_last = stamp, set()
+            at_last.add((connection.topic, stamp))
             seen[connection.topic] += 1
             try:
-                msg = reader.deserialize(raw, connection.msgtype)
+                msg = deserialize(raw, connection.msgtype)
             except Exception as exc:
                 error = BagError(f"bag {self.path}: topic {connection.topic} at {stamp} ns: cannot decode "
                                  f"{connection.msgtype}: {exc}")
@@ -369,8 +381,8 @@ class BagReader:
         before = self.losses.total
         self.losses.note_pass(expected, seen, undecodable)
         if (missing := sum(self.losses.unreadable.values())) and self.losses.total > before and self.damage is None:
-            self._note_damage(f"{missing} recorded messages could not be read (a damaged chunk): "
-                              + "; ".join(self.losses.describe()))
+            self._note_damage(f"{missing} recorded messages on {len(self.losses.unreadable)} topics could not be "
+                              f"read (a damaged chunk; `losses` names them)")
 
     def _require_open(self) -> AnyReader | SalvageSource:
         if self._reader is None:

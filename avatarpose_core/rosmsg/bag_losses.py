@@ -57,8 +57,8 @@ class BagLosses:
         return sum(self.by_topic.values())
 
     def describe(self) -> list[str]:
-        """One line per topic that lost messages, e.g. "/cam0/image_raw: 5 of 12 messages unreadable"."""
-        lines = []
+        """One line per kind of loss, naming its topics: "/cam0/image_raw, /cam0/mask: 5 of 12 messages unreadable"."""
+        by_text: dict[str, list[str]] = {}
         for topic in sorted(set(self.unreadable) | set(self.undecodable)):
             of = f" of {self.recorded[topic]}" if topic in self.recorded else ""
             parts = []
@@ -66,5 +66,5 @@ class BagLosses:
                 parts.append(f"{self.unreadable[topic]}{of} messages unreadable (damaged storage)")
             if self.undecodable[topic]:
                 parts.append(f"{self.undecodable[topic]}{of} messages undecodable ({self.first_error[topic]})")
-            lines.append(f"{topic}: {'; '.join(parts)}")
-        return lines
+            by_text.setdefault("; ".join(parts), []).append(topic)
+        return [f"{', '.join(topics)}: {text}" for text, topics in by_text.items()]

@@ -158,3 +158,23 @@ def _connection(channel: Channel, schema: Schema | None, owner: object) -> Conne
         ext=ConnectionExtRosbag2(serialization_format=channel.message_encoding, offered_qos_profiles=qos),
         owner=owner,
     )
+
+
+def resume_after(path: Path, topics: set[str], last_ns: int, given_at_last: set[tuple[str, int]],
+                 start: int | None = None, stop: int | None = None):
+    """Where rosbags gave up inside MCAP file `path` (a chunk that does not decompress): the messages of
+    `topics` after the last one it gave (stamp `last_ns`; `given_at_last` holds (topic, stamp) given at it).
+
+    Returns (the SalvageSource, its stream of (connection, stamp, raw)), or None if `path` is no
+    salvageable MCAP.
+    """
+    if path.suffix != ".mcap":
+        return None
+    try:
+        source = SalvageSource(path)
+    except (BagError, OSError):
+        return None
+    connections = [c for t, info in source.topics.items() if t in topics for c in info.connections]
+    stream = ((c, stamp, raw) for c, stamp, raw in source.messages(connections, start, stop)
+              if stamp > last_ns or (stamp == last_ns and (c.topic, stamp) not in given_at_last))
+    return source, stream

@@ -73,3 +73,39 @@ def test_a_truncated_bag_counts_what_metadata_recorded_beyond_the_cut(store, tmp
     (tmp_path / "bag" / "metadata.yaml").unlink()  # without metadata nothing says how much was recorded
     with BagReader(tmp_path / "bag") as bag:
         assert len(list(bag.messages())) == kept and bag.losses.total == 0 and bag.damage
+
+
+def _rechunk_zstd(mcap):
+    """Rewrite `mcap` with zstd-compressed chunks (as `ros2 bag record --storage-preset-profile zstd_fast`)."""
+    from mcap.writer import CompressionType, Writer
+
+    data = mcap.read_bytes()
+    import io
+    reader = make_reader(io.BytesIO(data))
+    summary = reader.get_summary()
+    with mcap.open("wb") as fh:
+        writer = Writer(fh, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
+        writer.start(profile=reader.get_header().profile, library="test")
+        for schema in summary.schemas.values():
+            writer.register_schema(schema.name, schema.encoding, schema.data)
+        for channel in summary.channels.values():
+            writer.register_channel(channel.topic, channel.message_encoding, channel.schema_id, channel.metadata)
+        for _, channel, msg in reader.iter_messages(log_time_order=False):
+            writer.add_message(channel.id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        writer.finish()
+
+
+def test_past_a_chunk_that_does_not_decompress_the_rest_is_still_read(store, tmp_path):
+    mcap = image_bag(store, tmp_path / "bag")
+    _rechunk_zstd(mcap)
+    with mcap.open("rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    assert len(chunks) >= 3 and {c.compression for c in chunks} == {"zstd"}
+    middle = chunks[1]
+    overwrite(mcap, middle.chunk_start_offset + middle.chunk_length - 40, b"\xff" * 16)  # its compressed bytes
+    with BagReader(tmp_path / "bag") as bag:
+        values = [int(m.msg.data[0]) for m in bag.messages()]
+        lost = IMAGES - len(values)
+        assert 0 < lost < IMAGES - 2 and values[-1] == IMAGES - 1  # only the broken chunk's images are gone
+        assert values == sorted(set(values)) and bag.losses.by_topic == {"/cam0/image_raw": lost}
+        assert "could not be read" in bag.damage
