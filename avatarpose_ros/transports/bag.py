@@ -159,7 +159,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
             truth: dict[int, PeopleFrame] = {}
             run.startup_s = time.perf_counter() - start
             frames_total = _expected_frames(topics, pipeline)
-            last_stamp = 0
+            last_stamp, read_error = 0, None
             with tqdm(total=frames_total, unit="frame", desc="refiner", disable=not progress) as bar:
                 try:
                     for topic, _, stamp, msg in reader.messages(wanted, skip_undecodable=True):
@@ -173,8 +173,8 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                             bar.update(pipeline.stats.frames - bar.n)
                     pipeline.finish()
                 except (BagError, RosMsgError) as exc:  # damage past the last good message: the rest is lost
-                    run.lost.append(f"{exc}; the rest of the bag was not read, every frame before it was kept")
-                    log.error(run.lost[-1])
+                    read_error = f"{exc}; the rest of the bag was not read, every frame before it was kept"
+                    log.error(read_error)
                     pipeline.finish()  # what was read before the damage is still processed
                 except Exception as exc:  # a crash mid-run: stop, keep the bag valid with what is finished
                     run.error = f"{type(exc).__name__}: {exc}; stopped after {pipeline.stats.published} frames"
@@ -186,7 +186,8 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                 bar.update(pipeline.stats.frames - bar.n)
             run.results = pipeline.results or []
             _fill_counts(run, pipeline)
-            brief = _note_losses(run, reader, pipeline, [c for c in wanted_cameras if c not in run.cameras])
+            brief = _note_losses(run, reader, pipeline, [c for c in wanted_cameras if c not in run.cameras],
+                                 read_error)
             _publish_run_status(run, pipeline, last_stamp, brief)
         body_model = None   # loaded once, only where some stage fitted SMPL people
         for stage, frames in (pipeline.stage_results or {config.stage: run.results}).items():
@@ -240,16 +241,20 @@ def _add_truth(truth: dict[int, PeopleFrame], msg, run: BagRun) -> None:
     truth[frame.stamp_ns] = frame
 
 
-def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left_out: list[str]) -> list[str]:
+def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left_out: list[str],
+                 read_error: str | None) -> list[str]:
     """Name in `run.lost` what of the input was not used: damaged storage, unread, undecodable or dropped
     messages, cameras whose topics are missing. A run that lost anything exits with status 3.
 
     Returns the same, briefly ("topic: what xN"), for the final /diagnostics message."""
-    brief = [f"{GROUND_TRUTH_TOPIC}: undecodable x{len(run.lost)}"] if run.lost else []
+    brief = [f"{GROUND_TRUTH_TOPIC}: undecodable x{len(run.lost)}"] if run.lost else []  # _add_truth's
+    if read_error:
+        run.lost.append(read_error)
+        brief.append("input unreadable past the last good message")
     if reader.damage:
         run.input_damage = reader.damage
-        run.lost.insert(0, f"input storage damaged: {reader.damage}")
-        brief.insert(0, "input storage damaged")
+        run.lost.insert(0, f"input bag damaged: {reader.damage}")
+        brief.insert(0, "input bag damaged")
     run.lost.extend(reader.losses.describe())
     run.lost_messages += reader.losses.total
     run.lost_by_topic = reader.losses.by_topic

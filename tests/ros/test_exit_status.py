@@ -48,11 +48,12 @@ def test_a_truncated_bag_exits_3_and_names_what_was_lost(sample_bag, tmp_path, c
     mcap.write_bytes(mcap.read_bytes()[: int(mcap.stat().st_size * 0.6)])
     status, out, _ = refiner(bad, tmp_path / "out", capsys)
     assert status == ExitStatus.SALVAGED == 3
-    assert "lost: input storage damaged" in out and "truncated" in out
-    assert "lost: /cam0/keypoints: " in out and "of 16 messages unreadable" in out
+    assert "lost: input bag damaged" in out and "truncated" in out and "warning: input bag damaged" not in out
+    assert any(line.startswith("  lost: ") and "/cam0/keypoints" in line and "of 16 messages unreadable" in line
+               for line in out.splitlines())
     diag, values = last_diagnostics(tmp_path / "out")
     assert diag.level == 1 and values["exit_status"] == "3" and int(values["lost_messages"]) > 0
-    assert "input storage damaged" in diag.message and "/cam0/keypoints: lost x" in diag.message
+    assert "input bag damaged" in diag.message and "/cam0/keypoints: lost x" in diag.message
 
 
 def test_a_corrupt_chunk_in_a_complete_bag_exits_3(sample_bag, tmp_path, capsys):
