@@ -12,7 +12,7 @@ from avatarpose_core.rosmsg import BagReader, BagWriter
 from avatarpose_ros.cli import main
 from avatarpose_ros.exits import ExitStatus
 
-from ros_bagtools import keep, keypoints_only, rewrite_bag
+from ros_bagtools import keep, keypoints_only, rechunk_zstd, rewrite_bag
 
 FAST = ["--preset", "joints", "--window", "16", "--stride", "16", "--no-progress"]
 
@@ -70,6 +70,20 @@ def test_a_corrupt_chunk_in_a_complete_bag_exits_3(sample_bag, tmp_path, capsys)
         assert 0 < result.topics["/avatarpose/people"].count < 16  # the frames around the chunk are gone
     _, values = last_diagnostics(tmp_path / "out")
     assert values["exit_status"] == "3" and any("unreadable" in v for k, v in values.items() if k.startswith("lost "))
+
+
+def test_a_compressed_chunk_that_does_not_decompress_loses_only_its_frames(sample_bag, tmp_path, capsys):
+    bad, mcap = copy_of(sample_bag, tmp_path)
+    rechunk_zstd(mcap)
+    with mcap.open("rb") as fh:
+        chunk = make_reader(fh).get_summary().chunk_indexes[5]
+    with mcap.open("r+b") as fh:  # inside its compressed bytes: rosbags stops there, the stream reader goes on
+        fh.seek(chunk.chunk_start_offset + chunk.chunk_length // 2)
+        fh.write(b"\xff" * 256)
+    status, out, _ = refiner(bad, tmp_path / "out", capsys)
+    assert status == ExitStatus.SALVAGED and "messages unreadable (damaged storage)" in out
+    with BagReader(tmp_path / "out") as result:
+        assert 12 <= result.topics["/avatarpose/people"].count < 16  # one chunk holds about 1.5 frames
 
 
 def test_dropped_messages_exit_3(sample_bag, tmp_path, capsys):
