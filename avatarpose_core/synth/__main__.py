@@ -70,6 +70,7 @@ def _interrupt(signum, _frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C works even where SIGINT came ignored
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.out is None and args.bag is None:
         print("error: give --out DIR and/or --bag PATH", file=sys.stderr)

@@ -24,6 +24,7 @@ from avatarpose_core.rosmsg import BagError, BagReader, make_header, stamp_ns
 from avatarpose_core.rosmsg.qos import qos_name_of
 
 from ..errors import RefinerError
+from ..exits import signal_of, status_of_signal
 
 log = logging.getLogger(__name__)
 
@@ -141,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     except RefinerError as exc:
         print(f"refiner play: error: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:
+        return status_of_signal(signal_of(exc))  # 130 Ctrl-C, 143 kill, as the refiner (avatarpose_ros.exits)
     print(f"published {sent} messages from {args.bag} on DDS domain {args.domain}")
     return 0
 
