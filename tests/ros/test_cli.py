@@ -11,6 +11,7 @@ import pytest
 
 from avatarpose_core.rosmsg import BagReader
 from avatarpose_ros.cli import main
+from avatarpose_ros.exits import ExitStatus
 
 
 def _ignore_signals() -> None:
@@ -95,3 +96,30 @@ def test_the_live_dds_refiner_ends_cleanly_on_ctrl_c_and_kill(loopback_env, sign
         proc.kill()
     assert proc.returncode == 0, (seen + err).decode(errors="replace")
     assert b"interrupted" in seen + err and b"lost:" not in seen + err
+
+
+def test_a_live_dds_run_whose_input_lost_messages_exits_3(sample_bag, loopback_env, tmp_path):
+    """Live input lost is named at the end (`lost:`) and the exit status says so: cam1's images, in an
+    encoding the refiner cannot use, are dropped (their keypoints are used)."""
+    from ros_bagtools import rewrite_bag
+    from ros_dds_ids import domain_id
+
+    def yuv(topic, stamp, msg):
+        if topic == "/cam1/image_raw":
+            msg.encoding = "yuv422"
+        yield topic, stamp, msg
+
+    bag = rewrite_bag(sample_bag, tmp_path / "yuv", yuv)
+    common = ["--domain", str(domain_id(9)), "--loopback"]
+    proc = subprocess.Popen([sys.executable, "-m", "avatarpose_ros.cli", "--dds", *common, "--cameras",
+                             "cam0,cam1,cam2,cam3", "--preset", "joints", "--sensor-qos", "reliable", "--idle-exit", "2",
+                             "--duration", "100"], stderr=subprocess.PIPE, env=loopback_env)
+    try:
+        play = subprocess.run([sys.executable, "-m", "avatarpose_ros.tools.play_bag", str(bag), *common, "--wait-for", "1",
+                               "--wait", "30", "--reliable"], env=loopback_env, capture_output=True, text=True, timeout=100)
+        assert play.returncode == 0, play.stderr
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == ExitStatus.SALVAGED, err.decode(errors="replace")
+    assert b"lost: topic /cam1/image_raw: unsupported image encoding 'yuv422'" in err
