@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import re
 import time
+from signal import SIGINT
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -63,7 +64,7 @@ class BagRun:
     def exit_status(self) -> ExitStatus:
         """What the run's exit says (avatarpose_ros.exits): a signal, a crash, nothing usable, losses, or clean."""
         if self.interrupted:
-            return status_of_signal(self.signal or 2)
+            return status_of_signal(self.signal if self.signal is not None else SIGINT)
         if self.error:
             return ExitStatus.ERROR
         if self.frames == 0:
@@ -99,8 +100,8 @@ def usable_cameras(topics: dict[str, object], config: RefinerConfig, warnings: l
             continue
         usable.append(camera)
     if not usable:
-        raise InputUnusableError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'}); "
-                           f"it has topics {', '.join(sorted(topics))}")
+        raise InputUnusableError(f"no usable camera in the bag (wanted {', '.join(wanted) or 'any /<cam>/keypoints'});"
+                                 f" it has topics {', '.join(sorted(topics))}")
     if len(usable) < 2 and not config.people_in_topic:
         warnings.append(f"only one usable camera ({usable[0]}): people cannot be triangulated from a single view, "
                         "so none will be found")
