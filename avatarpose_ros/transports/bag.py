@@ -140,8 +140,10 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         run = BagRun(bag_in, bag_out, None, config, [], input_damage=reader.damage)
         if reader.damage:
             run.warnings.append(f"input bag damaged: {reader.damage}")
-        wanted_cameras = config.cameras or discover_cameras(topics, config)
+        wanted_cameras, known_warnings = config.cameras or discover_cameras(topics, config), len(run.warnings)
         run.cameras = usable_cameras(topics, config, run.warnings)
+        left_out = {c: w for c in wanted_cameras if c not in run.cameras
+                    for w in run.warnings[known_warnings:] if w.startswith(f"camera {c}:")}
         config = config.replace(cameras=run.cameras)
         run.config = config
         writer = BagWriter(bag_out, typestore=store)
@@ -187,8 +189,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
                 bar.update(pipeline.stats.frames - bar.n)
             run.results = pipeline.results or []
             _fill_counts(run, pipeline)
-            brief = _note_losses(run, reader, pipeline, [c for c in wanted_cameras if c not in run.cameras],
-                                 read_error)
+            brief = _note_losses(run, reader, pipeline, left_out, read_error)
             _publish_run_status(run, pipeline, last_stamp, brief)
         body_model = None   # loaded once, only where some stage fitted SMPL people
         for stage, frames in (pipeline.stage_results or {config.stage: run.results}).items():
@@ -242,10 +243,11 @@ def _add_truth(truth: dict[int, PeopleFrame], msg, run: BagRun) -> None:
     truth[frame.stamp_ns] = frame
 
 
-def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left_out: list[str],
+def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left_out: dict[str, str],
                  read_error: str | None) -> list[str]:
     """Name in `run.lost` what of the input was not used: damaged storage, unread, undecodable or dropped
-    messages, cameras whose topics are missing. A run that lost anything exits with status 3.
+    messages, cameras whose topics are missing (`left_out`: camera -> its warning). A run that lost
+    anything exits with status 3.
 
     Returns the same, briefly ("topic: what xN"), for the final /diagnostics message."""
     brief = [f"{GROUND_TRUTH_TOPIC}: undecodable x{len(run.lost)}"] if run.lost else []  # _add_truth's
@@ -260,9 +262,8 @@ def _note_losses(run: BagRun, reader: BagReader, pipeline: RefinerPipeline, left
     run.lost_messages += reader.losses.total
     run.lost_by_topic = reader.losses.by_topic
     brief.extend(f"{topic}: lost x{count}" for topic, count in run.lost_by_topic.items())
-    if left_out:
-        run.lost.append(f"camera(s) {', '.join(left_out)}: topics missing from the bag, left out")
-        brief.append(f"cameras {', '.join(left_out)} left out")
+    run.lost.extend(left_out.values())
+    brief.extend(f"camera {camera} left out" for camera in left_out)
     for key, count in pipeline.assembler.problems.items():
         run.lost.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")
         run.lost_messages += count

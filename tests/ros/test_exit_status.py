@@ -159,3 +159,14 @@ def test_the_table_is_in_the_help_and_the_docs(capsys):
     for status in ExitStatus:
         assert f"\n  {int(status)} " in text or f" {int(status)}: " in text, status
         assert f"| {int(status)} |" in docs, status
+
+
+def test_a_camera_whose_topics_are_missing_exits_3_naming_it(sample_bag, tmp_path, capsys):
+    bad = rewrite_bag(sample_bag, tmp_path / "bad",
+                      keypoints_only(lambda t, s, m: [] if t == "/cam2/keypoints" else keep(t, s, m)))
+    status, out, _ = refiner(bad, tmp_path / "out", capsys)
+    assert status == ExitStatus.SALVAGED
+    assert "lost: camera cam2: topic /cam2/keypoints not in the bag; camera cam2 left out" in out
+    assert "warning: camera cam2" not in out  # said once
+    diag, _ = last_diagnostics(tmp_path / "out")
+    assert "camera cam2 left out" in diag.message
