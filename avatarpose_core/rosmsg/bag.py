@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import signal
+import struct
 import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -339,7 +340,46 @@ class BagReader:
                                f"{connection.msgtype}: {exc}") from exc
             yield BagMessage(connection.topic, connection.msgtype, stamp, msg)
 
+    def header_stamps(self, topics: Iterable[str]) -> Iterator[tuple[str, int]]:
+        """(topic, header stamp ns) of every message of `topics` (types that begin with a std_msgs/Header),
+        in time order, read from the CDR bytes without decoding the rest (a replay's timeline, cheaply).
+
+        Raises:
+            BagError: a topic is not in the bag, or a message cannot be read.
+        """
+        reader = self._require_open()
+        available = reader.topics
+        wanted = list(topics)
+        if missing := [t for t in wanted if t not in available]:
+            raise BagError(f"bag {self.path}: no topic {', '.join(missing)}; it has {', '.join(sorted(available))}")
+        connections = [c for t in wanted for c in available[t].connections]
+        if not connections:
+            return
+        stream = reader.messages(connections=connections)
+        while True:
+            try:
+                connection, stamp, raw = next(stream)
+            except StopIteration:
+                return
+            except Exception as exc:
+                raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
+            yield connection.topic, _header_stamp(raw, lambda: reader.deserialize(raw, connection.msgtype),
+                                                  f"bag {self.path}: topic {connection.topic} at {stamp} ns")
+
     def _require_open(self) -> AnyReader | SalvageSource:
         if self._reader is None:
             raise BagError(f"bag {self.path} is not open; use `with BagReader(...) as bag:`")
         return self._reader
+
+
+def _header_stamp(raw: bytes, decode, where: str) -> int:
+    """The header stamp of a CDR message whose first field is a std_msgs/Header; `decode()` otherwise."""
+    if len(raw) >= 12 and raw[0] == 0 and raw[1] in (0, 1):  # CDR encapsulation: big / little endian
+        order = "<" if raw[1] == 1 else ">"
+        sec, nanosec = struct.unpack_from(order + "iI", raw, 4)
+        return sec * 1_000_000_000 + nanosec
+    try:
+        header = decode().header
+    except Exception as exc:
+        raise BagError(f"{where}: cannot read its header stamp: {exc}") from exc
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
