@@ -95,13 +95,29 @@ class InitStage:
             self._initialiser = self._module.Initialiser(cameras, self._init_config,
                                                          body_model=self._body() if fits else None)
         new = [f for f in frames if f.index not in self._done]
-        for result in self._initialiser.process_window(new):
-            self._done[result.index] = result
+        for run in runs_of_one_calibration(new):  # a calibration that changes or arrives late splits the window
+            self._initialiser.set_cameras({n: c for f in run for n, c in f.cameras.items()})
+            for result in self._initialiser.process_window(run):
+                self._done[result.index] = result
         out = [self._done[f.index] for f in frames]
         oldest = frames[0].index
         for index in [i for i in self._done if i < oldest]:
             del self._done[index]
         return out
+
+
+def runs_of_one_calibration(frames: list[MultiViewFrame]) -> list[list[MultiViewFrame]]:
+    """Consecutive frames split where a camera's calibration differs from the one it had earlier in the
+    run (cameras that only appear do not split)."""
+    runs: list[list[MultiViewFrame]] = []
+    seen: dict[str, Camera] = {}
+    for frame in frames:
+        if not runs or any(n in seen and seen[n] != c for n, c in frame.cameras.items()):
+            runs.append([])
+            seen = {}
+        runs[-1].append(frame)
+        seen.update(frame.cameras)
+    return runs
 
 
 class FullStage:

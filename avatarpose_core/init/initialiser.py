@@ -90,6 +90,20 @@ class Initialiser:
         self.bone_lengths: dict[int, np.ndarray] = {}     # per track, kept across windows
         self._warned: set[str] = set()
 
+    def set_cameras(self, cameras: dict[str, Camera]) -> None:
+        """Use `cameras` from the next window on: a known camera is replaced (its calibration changed), a new
+        one is added (its calibration came late). Tracks live in 3D, so they are kept."""
+        for name, cam in cameras.items():
+            if not isinstance(cam, Camera) or cam.name != name:
+                raise InitError(f"Initialiser: camera {name!r} must be a Camera named {name!r}")
+        merged = {**self.cameras, **cameras}
+        if merged.keys() == self.cameras.keys() and all(merged[n] == self.cameras[n] for n in merged):
+            return
+        self.cameras, self.names = merged, list(merged)
+        self.geometry = ViewGeometry.from_cameras([merged[n] for n in self.names])
+        if self.tracker is not None:
+            self.tracker.geometry = self.geometry
+
     # --- input ------------------------------------------------------------------------------------
     def _warn_once(self, key: str, message: str, *args) -> None:
         if key not in self._warned:
