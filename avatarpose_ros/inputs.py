@@ -1,6 +1,7 @@
 """What the refiner subscribes to, and turning one synchronised set of messages into a MultiViewFrame.
 
-Calibration is static: CameraInfo (latest per camera) plus /tf_static, or an OpenCV calibration folder.
+Calibration: CameraInfo (per camera, each change in force from its stamp) plus /tf_static, or an OpenCV
+calibration folder.
 Images, masks and keypoints are synchronised. A view whose image or mask cannot be used (unsupported
 encoding, size not matching its CameraInfo) keeps its keypoints; the problem is logged once per camera and
 topic and counted, so a bad stream degrades the output instead of stopping it.
@@ -8,6 +9,7 @@ topic and counted, so a bad stream degrades the output instead of stopping it.
 from __future__ import annotations
 
 import logging
+import threading
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +17,7 @@ from pathlib import Path
 from avatarpose_core.cameras import Camera, read_opencv_calibration
 from avatarpose_core.capture import CaptureError, MultiViewFrame, ViewFrame
 from avatarpose_core.people import PeopleFrame
+from avatarpose_core.rosmsg import stamp_ns as header_stamp
 from avatarpose_core.rosmsg import (RosMsgError, cameras_from_ros, compressed_to_rgb, image_to_mask, image_to_rgb,
                                     keypoints_from_msg, people_from_msg)
 
@@ -61,15 +64,43 @@ def camera_streams(config: RefinerConfig, camera: str, *, has_topic=lambda topic
                          opt(config.use_masks, config.mask_topic), config.topic(camera, config.camera_info_topic))
 
 
+def _info_key(msg) -> tuple:
+    """What of a CameraInfo makes a camera: size, model, intrinsics, frame (not the stamp)."""
+    return (int(msg.width), int(msg.height), str(msg.distortion_model), tuple(map(float, msg.k)),
+            tuple(map(float, msg.d)), tuple(map(float, msg.p)), str(msg.header.frame_id))
+
+
+def _describe_change(old, new) -> str:
+    parts = []
+    if (old.width, old.height) != (new.width, new.height):
+        parts.append(f"size {old.width}x{old.height} -> {new.width}x{new.height}")
+    if tuple(old.k) != tuple(new.k):
+        parts.append(f"K (fx, fy, cx, cy) ({old.k[0]:g}, {old.k[4]:g}, {old.k[2]:g}, {old.k[5]:g}) -> "
+                     f"({new.k[0]:g}, {new.k[4]:g}, {new.k[2]:g}, {new.k[5]:g})")
+    if tuple(old.d) != tuple(new.d) or old.distortion_model != new.distortion_model:
+        parts.append("distortion")
+    if old.header.frame_id != new.header.frame_id:
+        parts.append(f"frame {old.header.frame_id!r} -> {new.header.frame_id!r}")
+    return ", ".join(parts) or "projection matrix"
+
+
 @dataclass
 class Calibration:
-    """Cameras known so far: from a calibration folder, or CameraInfo + /tf_static as they arrive."""
+    """Cameras known so far: from a calibration folder, or CameraInfo + /tf_static as they arrive.
+
+    Calibration may come late (a camera is calibrated from the moment both its CameraInfo and its pose
+    are there) and may change: a CameraInfo that differs from the camera's last one (size, intrinsics)
+    applies from its stamp on, with one warning per change. Thread-safe: messages come in on transport
+    threads while frames are assembled on the worker.
+    """
 
     world_frame: str = "world"
     fixed: dict[str, Camera] | None = None
-    infos: dict[str, object] = field(default_factory=dict)
+    infos: dict[str, list] = field(default_factory=dict)   # camera -> [(stamp_ns, CameraInfo)], by stamp
     tf_static: list = field(default_factory=list)
-    _cameras: dict[str, Camera] = field(default_factory=dict)
+    changes: list[tuple[str, int, str]] = field(default_factory=list)  # (camera, stamp_ns, what changed)
+    _cameras: dict[tuple[str, int], Camera] = field(default_factory=dict)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     @classmethod
     def from_folder(cls, folder: str | Path, world_frame: str = "world") -> Calibration:
@@ -84,36 +115,68 @@ class Calibration:
         return cls(world_frame=world_frame, fixed=cameras)
 
     def add_camera_info(self, camera: str, msg) -> None:
-        if camera not in self.infos:
-            self.infos[camera] = msg
-            self._cameras.pop(camera, None)
+        """Store `msg` if it is the camera's first or differs from the one in force at its stamp."""
+        stamp = header_stamp(msg.header)
+        with self._lock:
+            history = self.infos.setdefault(camera, [])
+            current = self._at(history, stamp)
+            if current is not None and _info_key(current) == _info_key(msg):
+                return
+            if current is not None:
+                what = _describe_change(current, msg)
+                self.changes.append((camera, stamp, what))
+                log.warning("camera %s: camera_info changed at stamp %d ns (%s); applied from that stamp on",
+                            camera, stamp, what)
+            history.append((stamp, msg))
+            history.sort(key=lambda item: item[0])
+            for key in [k for k in self._cameras if k[0] == camera]:
+                del self._cameras[key]
 
     def add_tf_static(self, msg) -> None:
-        self.tf_static.append(msg)
-        self._cameras.clear()
+        with self._lock:
+            self.tf_static.append(msg)
+            self._cameras.clear()
 
-    def camera(self, name: str) -> Camera | None:
-        """The calibrated camera `name`, or None while its CameraInfo or its /tf_static pose is missing."""
+    @staticmethod
+    def _at(history: list, stamp_ns: int | None):
+        """The CameraInfo in force at `stamp_ns` (the newest not after it; the first one before any)."""
+        if not history:
+            return None
+        if stamp_ns is None:
+            return history[-1][1]
+        older = [msg for stamp, msg in history if stamp <= stamp_ns]
+        return older[-1] if older else history[0][1]
+
+    def camera(self, name: str, stamp_ns: int | None = None) -> Camera | None:
+        """The calibrated camera `name` at `stamp_ns` (default: the latest calibration), or None while its
+        CameraInfo or its /tf_static pose is missing."""
         if self.fixed is not None:
             return self.fixed.get(name)
-        if name not in self._cameras:
-            info = self.infos.get(name)
+        with self._lock:
+            info = self._at(self.infos.get(name, []), stamp_ns)
             if info is None or not self.tf_static:
                 return None
-            try:
-                self._cameras.update(cameras_from_ros({name: info}, self.tf_static, self.world_frame))
-            except RosMsgError as exc:
-                log.debug("camera %s not calibrated yet: %s", name, exc)
-                return None
-        return self._cameras[name]
+            key = (name, id(info))
+            if key not in self._cameras:
+                try:
+                    self._cameras[key] = cameras_from_ros({name: info}, self.tf_static, self.world_frame)[name]
+                except RosMsgError as exc:
+                    log.debug("camera %s not calibrated yet: %s", name, exc)
+                    return None
+            return self._cameras[key]
 
     def missing_reason(self, name: str) -> str:
         if self.fixed is not None:
             return f"camera {name!r} is not in the calibration folder (it has {', '.join(self.fixed)})"
-        if name not in self.infos:
+        with self._lock:
+            info = self._at(self.infos.get(name, []), None)
+            tf_static = list(self.tf_static)
+        if info is None:
             return f"no CameraInfo received for camera {name!r}"
+        if not tf_static:
+            return f"no /tf_static received (the pose of camera {name!r})"
         try:
-            cameras_from_ros({name: self.infos[name]}, self.tf_static, self.world_frame)
+            cameras_from_ros({name: info}, tf_static, self.world_frame)
         except RosMsgError as exc:
             return str(exc)
         return f"no /tf_static received for camera {name!r}"
@@ -141,7 +204,7 @@ class FrameAssembler:
         for name, st in self.streams.items():
             if not any(t in members for t in st.synced) and not self.people_in_topic:
                 continue
-            camera = self.calibration.camera(name)
+            camera = self.calibration.camera(name, stamp_ns)
             if camera is None:
                 self._problem(f"{name}: uncalibrated", f"camera {name}: skipped: {self.calibration.missing_reason(name)}")
                 continue
