@@ -6,9 +6,15 @@
 
 Flow: per-camera streams -> ApproximateTimeSynchronizer (sync.py) -> frames -> Windower -> Worker thread
 -> assemble MultiViewFrames (decode, validate) -> stages (init [, full]) -> outputs for the new frames
--> diagnostics. Callbacks only queue messages; decoding and maths run on the worker. A camera silent for
-`camera_timeout` seconds of stamps is dropped from the synchroniser (warned, in diagnostics) so the rest
-go on; sets stamped at or before the previous frame are dropped as out of order.
+-> diagnostics. Callbacks only queue messages; decoding and maths run on the worker; sets stamped at or
+before the previous frame are dropped as out of order.
+
+Cameras that come and go: live, a camera silent for `camera_timeout` seconds of stamps is dropped from the
+synchroniser (warned, in diagnostics) so the rest go on, and taken back in once the others' frames reach
+the stamp its messages resumed at. With a bag's `timeline` (timeline.py) nothing waits: each frame is
+formed over the cameras the bag holds at its stamp. A frame none of whose cameras is calibrated yet
+(CameraInfo or /tf_static not there) is dropped, counted and warned with the cameras and since when, and
+/diagnostics says the refiner is waiting; output starts with the first calibrated frame.
 """
 from __future__ import annotations
 
@@ -29,6 +35,7 @@ from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Cal
 from .outputs import OutputPublisher, Sink
 from .stages import build_stages
 from .sync import ApproximateTimeSynchronizer
+from .timeline import Instant, TimelineSynchronizer
 from .windowing import Window, Windower
 from .worker import Worker
 
@@ -60,11 +67,22 @@ class WindowTiming:
 
 
 @dataclass
+class CalibrationWait:
+    """Work item: say in /diagnostics that frames are dropped while `cameras` lack calibration."""
+
+    stamp_ns: int
+    text: str
+    cameras: list[str]
+
+
+@dataclass
 class PipelineStats:
     frames: int = 0              # synchronised frames
     published: int = 0           # frames whose outputs went out
     out_of_order: int = 0
-    stopped_cameras: dict[str, int] = field(default_factory=dict)  # camera -> last stamp
+    stopped_cameras: dict[str, int] = field(default_factory=dict)  # camera out now -> its last stamp
+    camera_events: list[tuple[str, str, int]] = field(default_factory=list)  # (camera, "stopped"/"resumed", stamp)
+    uncalibrated_frames: int = 0  # sets dropped because none of their cameras was calibrated yet
     windows: list[WindowTiming] = field(default_factory=list)
 
 
@@ -78,13 +96,16 @@ class RefinerPipeline:
         threaded: work on a background thread (live) or inline in `feed` (bags, tests).
         block: when the work queue is full, wait (bags) instead of dropping the oldest window (live).
         keep_results: keep every published PeopleFrame in `results` (summaries, tests).
+        timeline: a bag's instants (timeline.group_instants): frames are formed per stamp over the cameras
+            present there, instead of waiting for every active camera.
 
     Raises:
         RefinerError: no cameras, a stage that is not available, an unreadable calibration folder.
     """
 
     def __init__(self, config: RefinerConfig, sink: Sink, *, has_topic=lambda topic: True, threaded: bool = True,
-                 block: bool = False, keep_results: bool = False, typestore=None):
+                 block: bool = False, keep_results: bool = False, typestore=None,
+                 timeline: list[Instant] | None = None):
         if not config.cameras:
             raise RefinerError("no cameras configured: set `cameras` (e.g. [cam0, cam1, cam2])")
         self.config = config
@@ -111,6 +132,10 @@ class RefinerPipeline:
         self._first_stamp: int | None = None
         self._latest = -1
         self._last_frame_stamp = -1
+        self._timeline = timeline
+        self._resuming: dict[str, int] = {}       # stopped camera -> stamp its messages resumed at (live)
+        self._present_last: dict[str, int] = {}   # camera -> stamp of the last frame it was in
+        self._uncalibrated: dict[str, int] = {}   # camera -> stamp of the first frame it lacked calibration
         self._sync = self._make_sync()
         self._warm_up(typestore)
         self.last_published = None  # (MultiViewFrame, PeopleFrame) of the newest frame out, for pictures
@@ -144,7 +169,9 @@ class RefinerPipeline:
         topics = [t for c in (cameras if cameras is not None else self.config.cameras) for t in self.streams[c].synced]
         return topics + ([self.config.people_in_topic] if self.config.people_in_topic else [])
 
-    def _make_sync(self) -> ApproximateTimeSynchronizer:
+    def _make_sync(self) -> ApproximateTimeSynchronizer | TimelineSynchronizer:
+        if self._timeline is not None:
+            return TimelineSynchronizer(self._timeline, max_pending=max(64, self.config.queue_size))
         return ApproximateTimeSynchronizer(self._synced_topics(self._active), self.config.queue_size, self.config.slop)
 
     @property
@@ -166,14 +193,18 @@ class RefinerPipeline:
             return
         stamp = header_stamp(msg.header)
         if camera is not None:
-            if camera not in self._active:
-                return
             self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
+            if camera not in self._active and self._timeline is None:  # stopped: kept aside until re-admitted
+                self._recent[topic].append((stamp, msg))
+                if stamp > self.stats.stopped_cameras.get(camera, stamp):
+                    self._resuming.setdefault(camera, stamp)
+                return
         self._recent[topic].append((stamp, msg))
         self._first_stamp = stamp if self._first_stamp is None else self._first_stamp
         if stamp > self._latest:
             self._latest = stamp
-            self._check_cameras()
+            if self._timeline is None:
+                self._check_cameras()
         for set_stamp, members in self._sync.add(topic, stamp, msg):
             self._on_set(set_stamp, members)
 
@@ -185,16 +216,82 @@ class RefinerPipeline:
         for camera in stopped:
             last = self._camera_last.get(camera)
             self.stats.stopped_cameras[camera] = -1 if last is None else last
+            self.stats.camera_events.append((camera, "stopped", self.stats.stopped_cameras[camera]))
             self._active.remove(camera)
+            self._resuming.pop(camera, None)
         log.warning("camera(s) %s: no messages for more than %.2f s of stamps (last at %s); continuing on %s",
                     ", ".join(stopped), self.config.camera_timeout,
                     ", ".join(str(self.stats.stopped_cameras[c]) for c in stopped), ", ".join(self._active))
+        self._resync()
+
+    def _resync(self) -> None:
+        """A new synchroniser over the active cameras, offered the messages not yet in a frame."""
         self._sync = self._make_sync()
         keep = set(self._synced_topics(self._active))
-        pending = sorted((s, t, m) for t in keep for s, m in self._recent[t] if s > self._last_frame_stamp)
-        for stamp, topic, msg in pending:  # re-offer what was waiting for the stopped camera
+        pending = sorted(((s, t, m) for t in keep for s, m in self._recent[t] if s > self._last_frame_stamp),
+                         key=lambda item: item[:2])
+        for stamp, topic, msg in pending:
             for set_stamp, members in self._sync.add(topic, stamp, msg):
                 self._on_set(set_stamp, members)
+
+    def _readmit(self, stamp: int) -> None:
+        """Take back the stopped cameras whose messages resumed at or before the frame just formed."""
+        back = [c for c, since in self._resuming.items() if since <= stamp + int(self.config.slop * 1e9)]
+        if not back:
+            return
+        for camera in back:
+            since = self._resuming.pop(camera)
+            last = self.stats.stopped_cameras.pop(camera, -1)
+            self.stats.camera_events.append((camera, "resumed", since))
+            log.warning("camera %s: messages again from stamp %d ns (silent since %d ns); taken back in", camera,
+                        since, last)
+        self._active = [c for c in self.config.cameras if c in self._active or c in back]
+        self._resync()
+
+    def _frame_cameras(self, members: dict) -> list[str]:
+        if not any(t in self._topic_camera for t in members):  # upstream people only: every camera's view
+            return list(self.config.cameras)
+        return [c for c in self.config.cameras if any(t in members for t in self.streams[c].synced)]
+
+    def _note_presence(self, stamp: int, cameras: list[str]) -> None:
+        """Timeline: a camera missing from a frame after being in the previous one stopped; back, resumed."""
+        for camera in self._active:
+            if camera not in cameras:
+                last = self._present_last.get(camera, -1)
+                self.stats.stopped_cameras[camera] = last
+                self.stats.camera_events.append((camera, "stopped", last))
+                log.warning("camera %s: not in the bag from the frame stamped %d ns on (last in %d ns); frames "
+                            "go on with %s", camera, stamp, last, ", ".join(cameras))
+        for camera in cameras:
+            if camera in self.stats.stopped_cameras:
+                self.stats.stopped_cameras.pop(camera)
+                self.stats.camera_events.append((camera, "resumed", stamp))
+                log.warning("camera %s: back in the bag from the frame stamped %d ns", camera, stamp)
+            self._present_last[camera] = stamp
+        self._active = list(cameras)
+
+    def _calibrated(self, stamp: int, cameras: list[str]) -> bool:
+        """Whether a camera of the set stamped `stamp` is calibrated; if none is, the set is dropped, counted,
+        warned (first, then once a window) and /diagnostics says what the refiner waits for."""
+        missing = [c for c in cameras if self.calibration.camera(c, stamp) is None]
+        for camera in missing:
+            self._uncalibrated.setdefault(camera, stamp)
+        for camera in [c for c in cameras if c in self._uncalibrated and c not in missing]:
+            log.warning("camera %s: calibrated from the frame stamped %d ns on (had none since %d ns)", camera,
+                        stamp, self._uncalibrated.pop(camera))
+        if len(missing) < len(cameras):
+            return True
+        self.stats.uncalibrated_frames += 1
+        if self.stats.uncalibrated_frames == 1 or self.stats.uncalibrated_frames % self.config.window == 0:
+            text = self._uncalibrated_text(missing)
+            log.warning("frame stamped %d ns dropped: none of its cameras is calibrated yet (%s); waiting for "
+                        "calibration, %d frames dropped so far", stamp, text, self.stats.uncalibrated_frames)
+            self.worker.submit(CalibrationWait(stamp, text, missing), block=self.block)
+        return False
+
+    def _uncalibrated_text(self, cameras: list[str]) -> str:
+        return "; ".join(f"{c}: {self.calibration.missing_reason(c)}, since the frame stamped "
+                         f"{self._uncalibrated[c]} ns" for c in cameras if c in self._uncalibrated)
 
     def _on_set(self, stamp: int, members: dict) -> None:
         if stamp <= self._last_frame_stamp:
@@ -202,12 +299,19 @@ class RefinerPipeline:
             log.warning("frame stamped %d ns is not after the previous frame (%d ns): dropped as out of order "
                         "(%d so far)", stamp, self._last_frame_stamp, self.stats.out_of_order)
             return
+        cameras = self._frame_cameras(members)
+        if not self._calibrated(stamp, cameras):
+            return
+        if self._timeline is not None:
+            self._note_presence(stamp, cameras)
         self._last_frame_stamp = stamp
         index = self.stats.frames
         self.stats.frames += 1
         window = self.windower.add((index, stamp, members))
         if window is not None:
             self._submit(window)
+        if self._resuming:
+            self._readmit(stamp)
 
     def _submit(self, window: Window) -> None:
         window.completed_at = time.perf_counter()
@@ -216,7 +320,10 @@ class RefinerPipeline:
     def finish(self, timeout: float | None = None) -> None:
         """End of stream: cameras that fell silent before the others are dropped (their partners' frames
         still go out), the frames still buffered are processed, and every output is out."""
-        if self._latest >= 0:
+        if self._timeline is not None:
+            for set_stamp, members in self._sync.flush():
+                self._on_set(set_stamp, members)
+        elif self._latest >= 0:
             self._check_cameras(timeout_s=self.config.slop)
         window = self.windower.flush()
         if window is not None:
@@ -227,7 +334,10 @@ class RefinerPipeline:
         self.worker.close()
 
     # -- work (worker thread) -------------------------------------------------------------------------
-    def _process(self, window: Window) -> None:
+    def _process(self, window: Window | CalibrationWait) -> None:
+        if isinstance(window, CalibrationWait):
+            self._diagnostics_waiting(window)
+            return
         t0 = time.perf_counter()
         assembled = [self.assembler.assemble(i, s, m) for i, s, m in window.frames]
         frames = [f for f, _ in assembled]
@@ -256,7 +366,7 @@ class RefinerPipeline:
         timing = WindowTiming(window.number, len(frames), count, t1 - t0, stage_s, t3 - t2,
                               t0 - (window.completed_at or t0), t3 - (window.completed_at or t0))
         self.stats.windows.append(timing)
-        self._diagnostics(window, frames[-1].stamp_ns, timing)
+        self._diagnostics(window, frames, timing)
 
     def _remember(self, result: PeopleFrame, stamp: int) -> None:
         if self.results is not None:
@@ -268,21 +378,39 @@ class RefinerPipeline:
             state.betas, state.last_stamp_ns = np.asarray(person.betas), stamp
             state.frames += 1
 
-    def _diagnostics(self, window: Window, stamp: int, timing: WindowTiming) -> None:
+    def _diagnostics(self, window: Window, frames: list, timing: WindowTiming) -> None:
         problems = dict(self.assembler.problems)
+        stopped = dict(self.stats.stopped_cameras)
+        uncalibrated = dict(self._uncalibrated)
         evicted = self._sync.stats.evicted
-        level = WARN if (problems or self.stats.stopped_cameras or self.worker.dropped or self.stats.out_of_order) else OK
+        level = WARN if (problems or stopped or uncalibrated or self.stats.uncalibrated_frames or self.worker.dropped
+                         or self.stats.out_of_order) else OK
         message = "ok" if level == OK else "degraded: " + "; ".join(
-            [f"stopped cameras {', '.join(self.stats.stopped_cameras)}"] * bool(self.stats.stopped_cameras)
+            [f"stopped cameras {', '.join(stopped)}"] * bool(stopped)
+            + [f"uncalibrated cameras {', '.join(uncalibrated)}"] * bool(uncalibrated)
+            + [f"{self.stats.uncalibrated_frames} frames dropped waiting for calibration"] * bool(self.stats.uncalibrated_frames)
             + [f"{k} x{v}" for k, v in problems.items()]
             + [f"{self.worker.dropped} windows dropped"] * bool(self.worker.dropped)
             + [f"{self.stats.out_of_order} frames out of order"] * bool(self.stats.out_of_order))
+        # the cameras of this window's frames (those with a calibrated view), not the synchroniser's state now
+        active = [c for c in self.config.cameras if any(c in f.views for f in frames)]
         values = {"window": window.number, "frames": timing.frames, "new_frames": window.new_frames,
                   "people": timing.people, "assemble_ms": f"{timing.assemble_s * 1e3:.1f}",
                   **{f"stage_{k}_ms": f"{v * 1e3:.1f}" for k, v in timing.stages_s.items()},
                   "publish_ms": f"{timing.publish_s * 1e3:.1f}", "queued_ms": f"{timing.queued_s * 1e3:.1f}",
                   "latency_ms": f"{timing.latency_s * 1e3:.1f}",
-                  "active_cameras": ",".join(self._active), "frames_total": self.stats.frames,
+                  "active_cameras": ",".join(active), "views_per_frame": ",".join(str(len(f.views)) for f in frames),
+                  "stopped_cameras": ",".join(f"{c}@{last}" for c, last in stopped.items()),
+                  "uncalibrated_cameras": ",".join(f"{c}@{since}" for c, since in uncalibrated.items()),
+                  "uncalibrated_frames": self.stats.uncalibrated_frames, "frames_total": self.stats.frames,
                   "dropped_windows": self.worker.dropped, "sync_evicted": evicted,
                   "out_of_order": self.stats.out_of_order}
-        self.outputs.publish_diagnostics(stamp, level, message, values)
+        self.outputs.publish_diagnostics(frames[-1].stamp_ns, level, message, values)
+
+    def _diagnostics_waiting(self, wait: CalibrationWait) -> None:
+        """No window while no camera is calibrated: /diagnostics still says what the refiner waits for."""
+        values = {"state": "waiting for calibration", "active_cameras": "",
+                  "uncalibrated_cameras": ",".join(f"{c}@{self._uncalibrated.get(c, wait.stamp_ns)}" for c in wait.cameras),
+                  "uncalibrated_frames": self.stats.uncalibrated_frames, "frames_total": self.stats.frames}
+        self.outputs.publish_diagnostics(wait.stamp_ns, WARN, f"waiting for calibration: {wait.text}; "
+                                         f"{self.stats.uncalibrated_frames} frames dropped so far", values)

@@ -24,7 +24,9 @@ from ..config import RefinerConfig
 from ..errors import RefinerError
 from ..evaluation import GroundTruthScore, mean_shared_volume, score_against_ground_truth
 from ..overlay import draw_people, side_by_side
+from ..inputs import camera_streams
 from ..pipeline import RefinerPipeline
+from ..timeline import Instant, group_instants
 
 log = logging.getLogger(__name__)
 GROUND_TRUTH_TOPIC = "/groundtruth/people"
@@ -127,7 +129,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         # Built first, so a stage that is not available fails before any output exists.
         pipeline = RefinerPipeline(config, lambda topic, _type, stamp, msg: writer.write(topic, stamp, msg),
                                    has_topic=lambda t: t in topics, threaded=False, block=True, keep_results=True,
-                                   typestore=store)
+                                   typestore=store, timeline=read_timeline(reader, config, topics))
         run.pipeline = pipeline
         with writer:
             from ..topics import output_topics
@@ -174,6 +176,9 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         run.picture = write_picture(picture, pipeline)
         for key, count in pipeline.assembler.problems.items():
             run.warnings.append(f"{pipeline.assembler.problem_text[key]} ({count} frames)")
+        for camera, event, stamp in pipeline.stats.camera_events:
+            if event == "resumed":
+                run.warnings.append(f"camera {camera} back from stamp {stamp} ns; its frames use it again")
         for camera, last in pipeline.stats.stopped_cameras.items():
             run.warnings.append(f"camera {camera} stopped (last stamp {last} ns); continued on "
                                 f"{', '.join(pipeline.active_cameras)}")
@@ -183,6 +188,20 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         reader.close()
     run.seconds = time.perf_counter() - start
     return run
+
+
+def read_timeline(reader: BagReader, config: RefinerConfig, topics) -> list[Instant]:
+    """The bag's instants over the synchronised topics (header stamps, payloads not decoded): frames are
+    then formed per stamp over the cameras the bag holds there. A damaged bag gives the instants before
+    the damage (the replay stops there too)."""
+    synced = [t for c in config.cameras for t in camera_streams(config, c, has_topic=lambda t: t in topics).synced]
+    synced += [config.people_in_topic] if config.people_in_topic else []
+    stamps = []
+    try:
+        stamps.extend(reader.header_stamps([t for t in synced if t in topics]))
+    except BagError as exc:
+        log.warning("timeline: %s; it ends there (as the replay will)", exc)
+    return group_instants(stamps, config.slop)
 
 
 def _expected_frames(topics, pipeline: RefinerPipeline) -> int | None:

@@ -1,0 +1,108 @@
+"""A bag's timeline: which synchronised topics hold a message at each instant, known before the replay.
+
+Live, a message that has not arrived may still be on its way, so the ApproximateTimeSynchronizer waits
+for every active input and a camera is only given up after `camera_timeout`. A bag's stamps are all known
+up front (`BagReader.header_stamps` reads them without decoding payloads), so each instant's set is
+complete as soon as the messages the bag holds for it are in: a camera missing at a stamp is known to
+be missing, not late, and its partners' frame goes out without it. Instants are grouped as the
+synchroniser matches (stamps of one set span less than `slop`), and stamped as it stamps a set: with
+the newest member's stamp.
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from .sync import SyncStats
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Instant:
+    """One frame of the timeline: `members` topic -> the stamp of its message; `stamp_ns` the newest."""
+
+    stamp_ns: int
+    members: dict[str, int]
+
+
+def group_instants(stamps: Iterable[tuple[str, int]], slop_s: float) -> list[Instant]:
+    """Group (topic, stamp) pairs into instants, in stamp order: one message per topic, stamps spanning
+    less than `slop_s` (strict, as the synchroniser)."""
+    slop = int(round(slop_s * 1e9))
+    instants: list[Instant] = []
+    current: dict[str, int] = {}
+    start = 0
+    for stamp, topic in sorted({(s, t) for t, s in stamps}):
+        if current and (stamp - start >= slop or topic in current):
+            instants.append(Instant(max(current.values()), current))
+            current = {}
+        if not current:
+            start = stamp
+        current[topic] = stamp
+    if current:
+        instants.append(Instant(max(current.values()), current))
+    return instants
+
+
+class TimelineSynchronizer:
+    """Sets per instant of a known timeline: a set goes out once every message the timeline holds for
+    its instant has arrived (same `add` interface as ApproximateTimeSynchronizer).
+
+    Args:
+        instants: the timeline (`group_instants`).
+        max_pending: instants kept waiting for a message; beyond, the oldest goes out with what it has
+            (a message the timeline promised but the bag did not deliver, e.g. past damage).
+    """
+
+    def __init__(self, instants: list[Instant], max_pending: int = 64):
+        self.instants = instants
+        self.max_pending = max_pending
+        self.inputs = sorted({t for i in instants for t in i.members})
+        self.stats = SyncStats(evicted_per_input={name: 0 for name in self.inputs})
+        self.incomplete = 0   # sets sent out without a member the timeline promised
+        self.unexpected = 0   # messages whose (topic, stamp) is not on the timeline
+        self._slot = {(t, s): k for k, i in enumerate(instants) for t, s in i.members.items()}
+        self._pending: dict[int, dict[str, Any]] = {}
+
+    def add(self, input_name: str, stamp_ns: int | None, msg: Any) -> list[tuple[int, dict[str, Any]]]:
+        k = self._slot.get((input_name, stamp_ns))
+        if k is None:
+            self.unexpected += 1
+            log.warning("a message on %s stamped %s ns is not on the bag's timeline; ignored", input_name, stamp_ns)
+            return []
+        self.stats.received += 1
+        members = self._pending.setdefault(k, {})
+        members[input_name] = msg
+        out = []
+        if len(members) == len(self.instants[k].members):
+            del self._pending[k]
+            out.append(self._emit(k, members))
+        while len(self._pending) > self.max_pending:
+            oldest = min(self._pending)
+            out.append(self._emit(oldest, self._pending.pop(oldest), incomplete=True))
+        return out
+
+    def flush(self) -> list[tuple[int, dict[str, Any]]]:
+        """Every instant still waiting, in stamp order, with the messages it has (the end of the bag)."""
+        out = [self._emit(k, self._pending[k], incomplete=True) for k in sorted(self._pending)]
+        self._pending.clear()
+        return out
+
+    def _emit(self, k: int, members: dict[str, Any], incomplete: bool = False) -> tuple[int, dict[str, Any]]:
+        if incomplete:
+            self.incomplete += 1
+            missing = sorted(set(self.instants[k].members) - set(members))
+            log.warning("frame stamped %d ns goes out without %s (on the bag's timeline, never delivered)",
+                        self.instants[k].stamp_ns, ", ".join(missing))
+        self.stats.matched_sets += 1
+        return self.instants[k].stamp_ns, members
+
+    def pending(self) -> dict[str, int]:
+        counts = {name: 0 for name in self.inputs}
+        for members in self._pending.values():
+            for name in members:
+                counts[name] += 1
+        return counts
