@@ -234,19 +234,24 @@ class RefinerPipeline:
             for set_stamp, members in self._sync.add(topic, stamp, msg):
                 self._on_set(set_stamp, members)
 
-    def _readmit(self, stamp: int) -> None:
-        """Take back the stopped cameras whose messages resumed at or before the frame just formed."""
-        back = [c for c, since in self._resuming.items() if since <= stamp + int(self.config.slop * 1e9)]
-        if not back:
-            return
+    def _readmit(self, stamp: int, members: dict) -> list[str]:
+        """Take back the stopped cameras whose messages resumed by the frame at `stamp` (the others' frames
+        have caught up with them); their messages of that stamp join its set. Returns them."""
+        slop = int(self.config.slop * 1e9)
+        back = [c for c, since in self._resuming.items() if since < stamp + slop]
         for camera in back:
             since = self._resuming.pop(camera)
             last = self.stats.stopped_cameras.pop(camera, -1)
             self.stats.camera_events.append((camera, "resumed", since))
             log.warning("camera %s: messages again from stamp %d ns (silent since %d ns); taken back in", camera,
                         since, last)
-        self._active = [c for c in self.config.cameras if c in self._active or c in back]
-        self._resync()
+            for topic in self.streams[camera].synced:
+                near = [(abs(s - stamp), m) for s, m in self._recent[topic] if abs(s - stamp) < slop]
+                if near:
+                    members[topic] = min(near, key=lambda item: item[0])[1]
+        if back:
+            self._active = [c for c in self.config.cameras if c in self._active or c in back]
+        return back
 
     def _frame_cameras(self, members: dict) -> list[str]:
         if not any(t in self._topic_camera for t in members):  # upstream people only: every camera's view
@@ -299,19 +304,19 @@ class RefinerPipeline:
             log.warning("frame stamped %d ns is not after the previous frame (%d ns): dropped as out of order "
                         "(%d so far)", stamp, self._last_frame_stamp, self.stats.out_of_order)
             return
+        back = self._readmit(stamp, members) if self._resuming else []
         cameras = self._frame_cameras(members)
-        if not self._calibrated(stamp, cameras):
-            return
-        if self._timeline is not None:
-            self._note_presence(stamp, cameras)
         self._last_frame_stamp = stamp
-        index = self.stats.frames
-        self.stats.frames += 1
-        window = self.windower.add((index, stamp, members))
-        if window is not None:
-            self._submit(window)
-        if self._resuming:
-            self._readmit(stamp)
+        if self._calibrated(stamp, cameras):
+            if self._timeline is not None:
+                self._note_presence(stamp, cameras)
+            index = self.stats.frames
+            self.stats.frames += 1
+            window = self.windower.add((index, stamp, members))
+            if window is not None:
+                self._submit(window)
+        if back:  # the synchroniser waits for them again from the next frame on
+            self._resync()
 
     def _submit(self, window: Window) -> None:
         window.completed_at = time.perf_counter()
