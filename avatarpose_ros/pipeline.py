@@ -35,7 +35,7 @@ from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Cal
 from .outputs import OutputPublisher, Sink
 from .stages import build_stages
 from .sync import ApproximateTimeSynchronizer
-from .timeline import Instant, TimelineSynchronizer
+from .timeline import Instant, TimelineSynchronizer, decided_sets
 from .windowing import Window, Windower
 from .worker import Worker
 
@@ -193,7 +193,8 @@ class RefinerPipeline:
             return
         stamp = header_stamp(msg.header)
         if camera is not None:
-            self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
+            previous = self._camera_last.get(camera, -1)
+            self._camera_last[camera] = max(stamp, previous)
             if camera not in self._active and self._timeline is None:  # stopped: kept aside until re-admitted
                 self._recent[topic].append((stamp, msg))
                 if stamp > self.stats.stopped_cameras.get(camera, stamp):
@@ -205,6 +206,9 @@ class RefinerPipeline:
             self._latest = stamp
             if self._timeline is None:
                 self._check_cameras()
+        if (camera is not None and self._timeline is None and camera in self._active
+                and stamp > previous + int(self.config.slop * 1e9) and self._fill_gaps(stamp)):
+            return  # re-offered to the new synchroniser with the rest
         for set_stamp, members in self._sync.add(topic, stamp, msg):
             self._on_set(set_stamp, members)
 
@@ -233,6 +237,22 @@ class RefinerPipeline:
         for stamp, topic, msg in pending:
             for set_stamp, members in self._sync.add(topic, stamp, msg):
                 self._on_set(set_stamp, members)
+
+    def _fill_gaps(self, stamp: int) -> bool:
+        """Live: frames some active camera is known to have skipped (it has sent later stamps) go out
+        without it, rather than wait for it until `camera_timeout`. Returns whether any did."""
+        slop = int(self.config.slop * 1e9)
+        firsts = [self.streams[c].synced[0] for c in self._active]
+        if self.config.people_in_topic or not any(self._last_frame_stamp < s < stamp - slop
+                                                  for t in firsts for s, _ in self._recent[t]):
+            return False  # nothing older than this stamp is waiting (the usual case): cheap
+        sets = decided_sets(self._recent, {c: self.streams[c].synced for c in self._active}, self._camera_last,
+                            self._last_frame_stamp, stamp, self.config.slop)
+        for set_stamp, members in sets:
+            self._on_set(set_stamp, members)
+        if sets:
+            self._resync()
+        return bool(sets)
 
     def _readmit(self, stamp: int, members: dict) -> list[str]:
         """Take back the stopped cameras whose messages resumed by the frame at `stamp` (the others' frames

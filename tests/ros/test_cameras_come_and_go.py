@@ -185,3 +185,27 @@ def test_instants_group_as_the_synchroniser_matches(stamps_s, slop, expected):
     from avatarpose_ros.timeline import group_instants
     pairs = [(t, int(s * 1e9)) for t, ss in stamps_s.items() for s in ss]
     assert [set(i.members) for i in group_instants(pairs, slop)] == expected
+
+
+def test_live_a_gap_shorter_than_the_timeout_loses_no_frame(sample_bag):
+    stamps = bag_stamps(sample_bag)
+    gap = stamps[5:11]  # 0.2 s, under camera_timeout 0.5 s: cam1 is never dropped, its gap is known once it resumes
+    pipeline, out = live(sample_bag, config=LIVE.replace(camera_timeout=0.5),
+                         edit=lambda t, s, m: [] if t.startswith("/cam1/") and s in gap else keep(t, s, m))
+    assert pipeline.stats.camera_events == []
+    assert [f.stamp_ns for f in pipeline.results] == stamps
+    views = [int(n) for _, _, v in diagnostics(out) if "window" in v for n in v["views_per_frame"].split(",")]
+    assert views == [4] * 5 + [3] * 6 + [4] * 5
+
+
+def test_decided_sets_wait_for_every_camera_to_pass_the_instant():
+    from avatarpose_ros.timeline import decided_sets
+    ms = 1_000_000
+    recent = {"a": [(0, "a0"), (33 * ms, "a1"), (66 * ms, "a2")], "b": [(0, "b0"), (66 * ms, "b2")],
+              "c": [(0, "c0")]}
+    topics = {"a": ["a"], "b": ["b"], "c": ["c"]}
+    # b skipped 33 ms (it has sent 66 ms); c has not passed 33 ms yet: undecided
+    assert decided_sets(recent, topics, {"a": 66 * ms, "b": 66 * ms, "c": 0}, 0, 66 * ms, 0.01) == []
+    # c skipped it too (its next message is at 100 ms): the frame goes out with a alone
+    assert decided_sets(recent, topics, {"a": 66 * ms, "b": 66 * ms, "c": 100 * ms}, 0, 66 * ms, 0.01) == [
+        (33 * ms, {"a": "a1"})]
