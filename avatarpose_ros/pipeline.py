@@ -28,7 +28,9 @@ import numpy as np
 from avatarpose_core.people import PeopleFrame
 from avatarpose_core.rosmsg import stamp_ns as header_stamp
 
+from .calibration_gate import CalibrationGate, CalibrationWait
 from .config import RefinerConfig
+from .diagnostics import waiting_status, window_status
 from .errors import RefinerError
 from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Calibration, CameraStreams,
                      FrameAssembler, camera_streams)
@@ -40,7 +42,6 @@ from .windowing import Window, Windower
 from .worker import Worker
 
 log = logging.getLogger(__name__)
-OK, WARN, ERROR = 0, 1, 2
 
 
 @dataclass
@@ -64,15 +65,6 @@ class WindowTiming:
     publish_s: float
     queued_s: float   # waiting for the worker
     latency_s: float  # from the moment the window's last frame was complete to its outputs being out
-
-
-@dataclass
-class CalibrationWait:
-    """Work item: say in /diagnostics that frames are dropped while `cameras` lack calibration."""
-
-    stamp_ns: int
-    text: str
-    cameras: list[str]
 
 
 @dataclass
@@ -114,6 +106,7 @@ class RefinerPipeline:
         self.stages = build_stages(config)  # an unavailable stage fails here, before any input is read
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
+        self.gate = CalibrationGate(self.calibration, report_every=config.window)
         self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
         self.windower = Windower(config.window, config.stride, config.offline)
@@ -135,7 +128,6 @@ class RefinerPipeline:
         self._timeline = timeline
         self._resuming: dict[str, int] = {}       # stopped camera -> stamp its messages resumed at (live)
         self._present_last: dict[str, int] = {}   # camera -> stamp of the last frame it was in
-        self._uncalibrated: dict[str, int] = {}   # camera -> stamp of the first frame it lacked calibration
         self._sync = self._make_sync()
         self._warm_up(typestore)
         self.last_published = None  # (MultiViewFrame, PeopleFrame) of the newest frame out, for pictures
@@ -295,29 +287,6 @@ class RefinerPipeline:
             self._present_last[camera] = stamp
         self._active = list(cameras)
 
-    def _calibrated(self, stamp: int, cameras: list[str]) -> bool:
-        """Whether a camera of the set stamped `stamp` is calibrated; if none is, the set is dropped, counted,
-        warned (first, then once a window) and /diagnostics says what the refiner waits for."""
-        missing = [c for c in cameras if self.calibration.camera(c, stamp) is None]
-        for camera in missing:
-            self._uncalibrated.setdefault(camera, stamp)
-        for camera in [c for c in cameras if c in self._uncalibrated and c not in missing]:
-            log.warning("camera %s: calibrated from the frame stamped %d ns on (had none since %d ns)", camera,
-                        stamp, self._uncalibrated.pop(camera))
-        if len(missing) < len(cameras):
-            return True
-        self.stats.uncalibrated_frames += 1
-        if self.stats.uncalibrated_frames == 1 or self.stats.uncalibrated_frames % self.config.window == 0:
-            text = self._uncalibrated_text(missing)
-            log.warning("frame stamped %d ns dropped: none of its cameras is calibrated yet (%s); waiting for "
-                        "calibration, %d frames dropped so far", stamp, text, self.stats.uncalibrated_frames)
-            self.worker.submit(CalibrationWait(stamp, text, missing), block=self.block)
-        return False
-
-    def _uncalibrated_text(self, cameras: list[str]) -> str:
-        return "; ".join(f"{c}: {self.calibration.missing_reason(c)}, since the frame stamped "
-                         f"{self._uncalibrated[c]} ns" for c in cameras if c in self._uncalibrated)
-
     def _on_set(self, stamp: int, members: dict) -> None:
         if stamp <= self._last_frame_stamp:
             self.stats.out_of_order += 1
@@ -327,7 +296,11 @@ class RefinerPipeline:
         back = self._readmit(stamp, members) if self._resuming else []
         cameras = self._frame_cameras(members)
         self._last_frame_stamp = stamp
-        if self._calibrated(stamp, cameras):
+        admitted, wait = self.gate.admit(stamp, cameras)
+        self.stats.uncalibrated_frames = self.gate.dropped
+        if wait is not None:
+            self.worker.submit(wait, block=self.block)
+        if admitted:
             if self._timeline is not None:
                 self._note_presence(stamp, cameras)
             index = self.stats.frames
@@ -361,7 +334,7 @@ class RefinerPipeline:
     # -- work (worker thread) -------------------------------------------------------------------------
     def _process(self, window: Window | CalibrationWait) -> None:
         if isinstance(window, CalibrationWait):
-            self._diagnostics_waiting(window)
+            self.outputs.publish_diagnostics(window.stamp_ns, *waiting_status(window, dict(self.gate.since), self.stats))
             return
         t0 = time.perf_counter()
         assembled = [self.assembler.assemble(i, s, m) for i, s, m in window.frames]
@@ -404,38 +377,7 @@ class RefinerPipeline:
             state.frames += 1
 
     def _diagnostics(self, window: Window, frames: list, timing: WindowTiming) -> None:
-        problems = dict(self.assembler.problems)
-        stopped = dict(self.stats.stopped_cameras)
-        uncalibrated = dict(self._uncalibrated)
-        evicted = self._sync.stats.evicted
-        level = WARN if (problems or stopped or uncalibrated or self.stats.uncalibrated_frames or self.worker.dropped
-                         or self.stats.out_of_order) else OK
-        message = "ok" if level == OK else "degraded: " + "; ".join(
-            [f"stopped cameras {', '.join(stopped)}"] * bool(stopped)
-            + [f"uncalibrated cameras {', '.join(uncalibrated)}"] * bool(uncalibrated)
-            + [f"{self.stats.uncalibrated_frames} frames dropped waiting for calibration"] * bool(self.stats.uncalibrated_frames)
-            + [f"{k} x{v}" for k, v in problems.items()]
-            + [f"{self.worker.dropped} windows dropped"] * bool(self.worker.dropped)
-            + [f"{self.stats.out_of_order} frames out of order"] * bool(self.stats.out_of_order))
-        # the cameras of this window's frames (those with a calibrated view), not the synchroniser's state now
-        active = [c for c in self.config.cameras if any(c in f.views for f in frames)]
-        values = {"window": window.number, "frames": timing.frames, "new_frames": window.new_frames,
-                  "people": timing.people, "assemble_ms": f"{timing.assemble_s * 1e3:.1f}",
-                  **{f"stage_{k}_ms": f"{v * 1e3:.1f}" for k, v in timing.stages_s.items()},
-                  "publish_ms": f"{timing.publish_s * 1e3:.1f}", "queued_ms": f"{timing.queued_s * 1e3:.1f}",
-                  "latency_ms": f"{timing.latency_s * 1e3:.1f}",
-                  "active_cameras": ",".join(active), "views_per_frame": ",".join(str(len(f.views)) for f in frames),
-                  "stopped_cameras": ",".join(f"{c}@{last}" for c, last in stopped.items()),
-                  "uncalibrated_cameras": ",".join(f"{c}@{since}" for c, since in uncalibrated.items()),
-                  "uncalibrated_frames": self.stats.uncalibrated_frames, "frames_total": self.stats.frames,
-                  "dropped_windows": self.worker.dropped, "sync_evicted": evicted,
-                  "out_of_order": self.stats.out_of_order}
+        level, message, values = window_status(self.config.cameras, window, frames, timing, self.stats,
+                                                dict(self.assembler.problems), dict(self.gate.since),
+                                                self.worker.dropped, self._sync.stats.evicted)
         self.outputs.publish_diagnostics(frames[-1].stamp_ns, level, message, values)
-
-    def _diagnostics_waiting(self, wait: CalibrationWait) -> None:
-        """No window while no camera is calibrated: /diagnostics still says what the refiner waits for."""
-        values = {"state": "waiting for calibration", "active_cameras": "",
-                  "uncalibrated_cameras": ",".join(f"{c}@{self._uncalibrated.get(c, wait.stamp_ns)}" for c in wait.cameras),
-                  "uncalibrated_frames": self.stats.uncalibrated_frames, "frames_total": self.stats.frames}
-        self.outputs.publish_diagnostics(wait.stamp_ns, WARN, f"waiting for calibration: {wait.text}; "
-                                         f"{self.stats.uncalibrated_frames} frames dropped so far", values)
