@@ -182,6 +182,9 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
         for camera, last in pipeline.stats.stopped_cameras.items():
             run.warnings.append(f"camera {camera} stopped (last stamp {last} ns); continued on "
                                 f"{', '.join(pipeline.active_cameras)}")
+        if pipeline.stats.uncalibrated_frames:
+            run.warnings.append(f"{pipeline.stats.uncalibrated_frames} frames dropped: none of their cameras was "
+                                f"calibrated ({pipeline.gate.describe(list(pipeline.gate.since)) or 'calibrated later'})")
         if pipeline.stats.out_of_order:
             run.warnings.append(f"{pipeline.stats.out_of_order} frames out of stamp order dropped")
     finally:

@@ -209,3 +209,20 @@ def test_decided_sets_wait_for_every_camera_to_pass_the_instant():
     # c skipped it too (its next message is at 100 ms): the frame goes out with a alone
     assert decided_sets(recent, topics, {"a": 66 * ms, "b": 66 * ms, "c": 100 * ms}, 0, 66 * ms, 0.01) == [
         (33 * ms, {"a": "a1"})]
+
+
+def test_a_bag_whose_tf_static_misses_every_camera_ends_with_the_reason_not_a_crash(sample_bag, tmp_path):
+    def other_frames(topic, stamp, msg):  # /tf_static places frames no camera uses
+        if topic == "/tf_static":
+            for tf in msg.transforms:
+                tf.child_frame_id = "not_" + tf.child_frame_id
+        yield topic, stamp, msg
+
+    run = run_bag(rewrite_bag(sample_bag, tmp_path / "bad", keypoints_only(other_frames)), tmp_path / "out", FAST,
+                  progress=False)
+    assert run.error is None and run.published == 0
+    assert run.pipeline.stats.uncalibrated_frames == 16
+    assert any(w.startswith("16 frames dropped: none of their cameras was calibrated") and "cam0_optical_frame" in w
+               for w in run.warnings)
+    level, message, values = bag_diagnostics(run.output)[0]
+    assert level == 1 and message.startswith("waiting for calibration") and values["active_cameras"] == ""
