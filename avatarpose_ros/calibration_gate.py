@@ -58,5 +58,10 @@ class CalibrationGate:
         return False, CalibrationWait(stamp, text, missing)
 
     def describe(self, cameras: list[str]) -> str:
-        return "; ".join(f"{c}: {self.calibration.missing_reason(c)}, since the frame stamped {self.since[c]} ns"
-                         for c in cameras if c in self.since)
+        """Why `cameras` lack calibration and since when, cameras with the same reason and start together."""
+        groups: dict[tuple[str, int], list[str]] = {}
+        for camera in cameras:
+            if camera in self.since:
+                groups.setdefault((self.calibration.missing_reason(camera), self.since[camera]), []).append(camera)
+        return "; ".join(f"{', '.join(names)}: {reason}, since the frame stamped {since} ns"
+                         for (reason, since), names in groups.items())

@@ -174,7 +174,7 @@ class Calibration:
         if info is None:
             return f"no CameraInfo received for camera {name!r}"
         if not tf_static:
-            return f"no /tf_static received (the pose of camera {name!r})"
+            return "no /tf_static received yet"
         try:
             cameras_from_ros({name: info}, tf_static, self.world_frame)
         except RosMsgError as exc:

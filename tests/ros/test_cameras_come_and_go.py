@@ -103,8 +103,8 @@ def test_no_calibration_warns_says_so_in_diagnostics_and_waits_then_output_start
     assert [f.stamp_ns for f in pipeline.results] == stamps[7:]
     assert all(len(f.people) == 2 for f in pipeline.results)
     dropped = [r.getMessage() for r in caplog.records if "none of its cameras is calibrated" in r.getMessage()]
-    assert dropped and all(f"cam{i}: no /tf_static received" in dropped[0] for i in range(4))
-    assert f"since the frame stamped {stamps[0]} ns" in dropped[0]
+    assert dropped and f"cam0, cam1, cam2, cam3: no /tf_static received yet, since the frame stamped {stamps[0]} ns" \
+        in dropped[0]
     level, message, values = diagnostics(out)[0]  # before any window: what the refiner waits for
     assert level == 1 and message.startswith("waiting for calibration") and "cam2" in message
     assert values["uncalibrated_cameras"] == ",".join(f"{c}@{stamps[0]}" for c in CAMERAS)
