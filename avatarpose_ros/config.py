@@ -33,7 +33,8 @@ class RefinerConfig:
         offline: process a whole bag as one sequence (one window of every frame).
         slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
-        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on.
+        camera_timeout: live, seconds (of stamps) after which a silent camera is dropped and the rest go on
+            (taken back in when it sends again).
         stage: "init" (initialisation) or "full" (initialisation, then avatar-guided refinement).
         preset: name of the init stage's preset ("default", "joints").
         refine_preset: the refinement's preset ("cpu_fast": 2 CPU cores; "gpu_quality": one GPU).

@@ -9,7 +9,8 @@ Flow: per-camera streams -> ApproximateTimeSynchronizer (sync.py) -> frames -> W
 -> diagnostics. Callbacks only queue messages; decoding and maths run on the worker; sets stamped at or
 before the previous frame are dropped as out of order.
 
-Cameras that come and go: live, a camera silent for `camera_timeout` seconds of stamps is dropped from the
+Cameras that come and go: live, a frame a camera is known to have skipped (it has sent a later stamp)
+goes out without it; a camera silent for `camera_timeout` seconds of stamps is dropped from the
 synchroniser (warned, in diagnostics) so the rest go on, and taken back in once the others' frames reach
 the stamp its messages resumed at. With a bag's `timeline` (timeline.py) nothing waits: each frame is
 formed over the cameras the bag holds at its stamp. A frame none of whose cameras is calibrated yet

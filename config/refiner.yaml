@@ -34,7 +34,8 @@ avatarpose_refiner:
     queue_size: 30
     # Windows waiting for the worker; when full, the oldest is dropped (warned, counted in /diagnostics).
     work_queue: 4
-    # A camera silent for this many seconds (of message stamps) is dropped; the others go on.
+    # Live: a camera silent for this many seconds (of message stamps) is dropped, the others go on, and it
+    # is taken back in when it sends again (bags need no timeout: frames form over the cameras present).
     camera_timeout: 0.5
     # init: initialisation (association, triangulation, tracking, SMPL fit).
     # full: init, then avatar-guided refinement (personal avatars rendered against images and masks).
