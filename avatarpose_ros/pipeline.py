@@ -123,6 +123,8 @@ class RefinerPipeline:
         self._active = list(config.cameras)
         self._recent: dict[str, deque] = {t: deque(maxlen=config.queue_size) for t in self._synced_topics()}
         self._camera_last: dict[str, int] = {}
+        self._topic_last: dict[str, int] = {}   # input topic -> its newest stamp
+        self._watermark = -1                     # every active input has sent a stamp at least this late
         self._first_stamp: int | None = None
         self._latest = -1
         self._last_frame_stamp = -1
@@ -186,21 +188,20 @@ class RefinerPipeline:
             return
         stamp = header_stamp(msg.header)
         if camera is not None:
-            previous = self._camera_last.get(camera, -1)
-            self._camera_last[camera] = max(stamp, previous)
+            self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
             if camera not in self._active and self._timeline is None:  # stopped: kept aside until re-admitted
                 self._recent[topic].append((stamp, msg))
                 if stamp > self.stats.stopped_cameras.get(camera, stamp):
                     self._resuming.setdefault(camera, stamp)
                 return
         self._recent[topic].append((stamp, msg))
+        self._topic_last[topic] = max(stamp, self._topic_last.get(topic, -1))
         self._first_stamp = stamp if self._first_stamp is None else self._first_stamp
         if stamp > self._latest:
             self._latest = stamp
             if self._timeline is None:
                 self._check_cameras()
-        if (camera is not None and self._timeline is None and camera in self._active
-                and stamp > previous + int(self.config.slop * 1e9) and self._fill_gaps(stamp)):
+        if self._timeline is None and self._fill_gaps():
             return  # re-offered to the new synchroniser with the rest
         for set_stamp, members in self._sync.add(topic, stamp, msg):
             self._on_set(set_stamp, members)
@@ -231,16 +232,19 @@ class RefinerPipeline:
             for set_stamp, members in self._sync.add(topic, stamp, msg):
                 self._on_set(set_stamp, members)
 
-    def _fill_gaps(self, stamp: int) -> bool:
-        """Live: frames some active camera is known to have skipped (it has sent later stamps) go out
-        without it, rather than wait for it until `camera_timeout`. Returns whether any did."""
-        slop = int(self.config.slop * 1e9)
-        firsts = [self.streams[c].synced[0] for c in self._active]
-        if self.config.people_in_topic or not any(self._last_frame_stamp < s < stamp - slop
-                                                  for t in firsts for s, _ in self._recent[t]):
-            return False  # nothing older than this stamp is waiting (the usual case): cheap
-        sets = decided_sets(self._recent, {c: self.streams[c].synced for c in self._active}, self._camera_last,
-                            self._last_frame_stamp, stamp, self.config.slop)
+    def _fill_gaps(self) -> bool:
+        """Live: every input's messages come in stamp order, so once each has sent a stamp past an instant,
+        that instant's set is final; one missing a camera (silent, not yet timed out) or an image (lost,
+        best effort) goes out without it instead of waiting in vain. Returns whether any did."""
+        if self.config.people_in_topic:
+            return False
+        topics = self._synced_topics(self._active)
+        watermark = min(self._topic_last.get(t, -1) for t in topics)
+        if watermark <= self._watermark:
+            return False  # no input moved past anything new (the usual case: cheap)
+        self._watermark = watermark
+        sets = decided_sets(self._recent, {c: self.streams[c].synced for c in self._active},
+                            self._last_frame_stamp, watermark, self.config.slop)
         for set_stamp, members in sets:
             self._on_set(set_stamp, members)
         if sets:

@@ -109,25 +109,28 @@ class TimelineSynchronizer:
 
 
 def decided_sets(recent: dict[str, Iterable[tuple[int, Any]]], camera_topics: dict[str, list[str]],
-                 camera_last: dict[str, int], after_ns: int, before_ns: int, slop_s: float
-                 ) -> list[tuple[int, dict[str, Any]]]:
-    """Live, the timeline known so far: the sets of the instants stamped in (after_ns, before_ns) that can
-    no longer change. A camera's messages come in stamp order, so one that has sent a later stamp is known
-    to be missing at an instant it has no message for. Stops at the first instant still undecided.
+                 after_ns: int, watermark_ns: int, slop_s: float) -> list[tuple[int, dict[str, Any]]]:
+    """Live, the timeline known so far: the sets no later message can change. Each input's messages come
+    in stamp order, so when every input has sent a stamp of at least `watermark_ns`, an instant that
+    starts at least `slop` before it holds all it will ever hold; a camera or image missing there is
+    known to be missing, not late.
 
     Args:
-        recent: topic -> (stamp, msg) messages not yet in a frame.
+        recent: topic -> (stamp, msg) messages; those stamped after `after_ns` are not in a frame yet.
         camera_topics: active camera -> its synchronised topics.
-        camera_last: camera -> the newest stamp it sent.
+    Returns:
+        (stamp, {topic: msg}) of every instant decided but incomplete, in stamp order (a complete one has
+        gone out through the synchroniser already).
     """
     slop = int(round(slop_s * 1e9))
-    messages = {(t, s): m for ts in camera_topics.values() for t in ts for s, m in recent.get(t, ()) if after_ns < s < before_ns}
+    topics = [t for ts in camera_topics.values() for t in ts]
+    messages = {(t, s): m for t in topics for s, m in recent.get(t, ()) if after_ns < s <= watermark_ns}
+    if not messages:
+        return []
     out = []
     for instant in group_instants(list(messages), slop_s):
-        present = [c for c, ts in camera_topics.items() if any(t in instant.members for t in ts)]
-        passed = all(camera_last.get(c, -1) >= instant.stamp_ns + slop for c in camera_topics if c not in present)
-        if not passed:
+        if min(instant.members.values()) + slop > watermark_ns:
             break
-        if len(present) < len(camera_topics):
+        if len(instant.members) < len(topics):
             out.append((instant.stamp_ns, {t: messages[(t, s)] for t, s in instant.members.items()}))
     return out

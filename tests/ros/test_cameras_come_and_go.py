@@ -198,17 +198,19 @@ def test_live_a_gap_shorter_than_the_timeout_loses_no_frame(sample_bag):
     assert views == [4] * 5 + [3] * 6 + [4] * 5
 
 
-def test_decided_sets_wait_for_every_camera_to_pass_the_instant():
+def test_decided_sets_wait_for_every_input_to_pass_the_instant():
     from avatarpose_ros.timeline import decided_sets
     ms = 1_000_000
     recent = {"a": [(0, "a0"), (33 * ms, "a1"), (66 * ms, "a2")], "b": [(0, "b0"), (66 * ms, "b2")],
-              "c": [(0, "c0")]}
+              "c": [(0, "c0"), (33 * ms, "c1")]}
     topics = {"a": ["a"], "b": ["b"], "c": ["c"]}
-    # b skipped 33 ms (it has sent 66 ms); c has not passed 33 ms yet: undecided
-    assert decided_sets(recent, topics, {"a": 66 * ms, "b": 66 * ms, "c": 0}, 0, 66 * ms, 0.01) == []
-    # c skipped it too (its next message is at 100 ms): the frame goes out with a alone
-    assert decided_sets(recent, topics, {"a": 66 * ms, "b": 66 * ms, "c": 100 * ms}, 0, 66 * ms, 0.01) == [
-        (33 * ms, {"a": "a1"})]
+    # b skipped 33 ms, but c has only sent up to 33 ms: it might still send a partner within the slop
+    assert decided_sets(recent, topics, 0, 33 * ms, 0.01) == []
+    # every input is at 66 ms or later: the 33 ms frame goes out without b; 66 ms waits
+    assert decided_sets(recent, topics, 0, 66 * ms, 0.01) == [(33 * ms, {"a": "a1", "c": "c1"})]
+    # an image lost (best effort) while its camera's keypoints came: the frame goes without that image
+    recent = {"k": [(33 * ms, "k1"), (66 * ms, "k2")], "img": [(66 * ms, "i2")]}
+    assert decided_sets(recent, {"a": ["k", "img"]}, 0, 66 * ms, 0.01) == [(33 * ms, {"k": "k1"})]
 
 
 def test_a_bag_whose_tf_static_misses_every_camera_ends_with_the_reason_not_a_crash(sample_bag, tmp_path):
@@ -226,3 +228,14 @@ def test_a_bag_whose_tf_static_misses_every_camera_ends_with_the_reason_not_a_cr
                for w in run.warnings)
     level, message, values = bag_diagnostics(run.output)[0]
     assert level == 1 and message.startswith("waiting for calibration") and values["active_cameras"] == ""
+
+
+def test_live_a_lost_image_costs_that_image_not_the_frame(sample_bag):
+    stamps = bag_stamps(sample_bag)
+    lost = {("/cam2/image_raw", stamps[7]), ("/cam0/image_raw", stamps[12])}  # best effort: dropped on the way
+    pipeline, out = live(sample_bag, config=LIVE.replace(use_images=True, camera_timeout=0.5),
+                         edit=lambda t, s, m: [] if (t, s) in lost else keep(t, s, m))
+    assert [f.stamp_ns for f in pipeline.results] == stamps
+    assert pipeline.stats.camera_events == [] and all(len(f.people) == 2 for f in pipeline.results)
+    views = [int(n) for _, _, v in diagnostics(out) if "window" in v for n in v["views_per_frame"].split(",")]
+    assert views == [4] * 16  # the view keeps its keypoints
