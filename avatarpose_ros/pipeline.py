@@ -38,7 +38,7 @@ from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Cal
 from .outputs import OutputPublisher, Sink
 from .stages import build_stages
 from .sync import ApproximateTimeSynchronizer
-from .timeline import Instant, TimelineSynchronizer, decided_sets
+from .timeline import Timeline, TimelineSynchronizer, decided_sets
 from .windowing import Window, Windower
 from .worker import Worker
 
@@ -89,7 +89,7 @@ class RefinerPipeline:
         threaded: work on a background thread (live) or inline in `feed` (bags, tests).
         block: when the work queue is full, wait (bags) instead of dropping the oldest window (live).
         keep_results: keep every published PeopleFrame in `results` (summaries, tests).
-        timeline: a bag's instants (timeline.group_instants): frames are formed per stamp over the cameras
+        timeline: a bag's instants (timeline.Timeline): frames are formed per stamp over the cameras
             present there, instead of waiting for every active camera.
 
     Raises:
@@ -98,7 +98,7 @@ class RefinerPipeline:
 
     def __init__(self, config: RefinerConfig, sink: Sink, *, has_topic=lambda topic: True, threaded: bool = True,
                  block: bool = False, keep_results: bool = False, typestore=None,
-                 timeline: list[Instant] | None = None):
+                 timeline: Timeline | None = None):
         if not config.cameras:
             raise RefinerError("no cameras configured: set `cameras` (e.g. [cam0, cam1, cam2])")
         self.config = config

@@ -15,6 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .sync import SyncStats
 
 log = logging.getLogger(__name__)
@@ -47,28 +49,86 @@ def group_instants(stamps: Iterable[tuple[str, int]], slop_s: float) -> list[Ins
     return instants
 
 
+@dataclass
+class Timeline:
+    """A bag's instants in compact form (a long bag holds millions of messages): per topic its sorted
+    stamps and the instant each belongs to; per instant its stamp and how many messages it holds."""
+
+    stamps: dict[str, np.ndarray]       # topic -> (M,) int64 sorted header stamps
+    instant_of: dict[str, np.ndarray]   # topic -> (M,) instant index of each
+    instant_stamp: np.ndarray           # (N,) the newest stamp of each instant
+    instant_size: np.ndarray            # (N,) messages in each instant
+
+    @classmethod
+    def from_stamps(cls, pairs: Iterable[tuple[str, int]], slop_s: float) -> Timeline:
+        """Group (topic, stamp) pairs as `group_instants` does."""
+        per_topic: dict[str, list[int]] = {}
+        for topic, stamp in pairs:
+            per_topic.setdefault(topic, []).append(stamp)
+        topics = sorted(per_topic)
+        arrays = [np.unique(np.asarray(per_topic[t], dtype=np.int64)) for t in topics]
+        if not arrays:
+            return cls({}, {}, np.zeros(0, np.int64), np.zeros(0, np.int64))
+        stamps = np.concatenate(arrays)
+        ids = np.concatenate([np.full(len(a), i) for i, a in enumerate(arrays)])
+        order = np.lexsort((ids, stamps))
+        slop = int(round(slop_s * 1e9))
+        instant = np.empty(len(stamps), np.int64)
+        k, start, members = -1, 0, set()
+        for j, stamp, topic in zip(order.tolist(), stamps[order].tolist(), ids[order].tolist()):
+            if k < 0 or stamp - start >= slop or topic in members:
+                k, start, members = k + 1, stamp, set()
+            members.add(topic)
+            instant[j] = k
+        newest = np.zeros(k + 1, np.int64)
+        np.maximum.at(newest, instant, stamps)
+        bounds = np.cumsum([0] + [len(a) for a in arrays])
+        return cls({t: a for t, a in zip(topics, arrays)},
+                   {t: instant[bounds[i]:bounds[i + 1]] for i, t in enumerate(topics)},
+                   newest, np.bincount(instant, minlength=k + 1))
+
+    def __len__(self) -> int:
+        return len(self.instant_stamp)
+
+    def instant(self, topic: str, stamp_ns: int) -> int | None:
+        """The instant of `topic`'s message stamped `stamp_ns`, None if the timeline has no such message."""
+        stamps = self.stamps.get(topic)
+        if stamps is None:
+            return None
+        i = int(np.searchsorted(stamps, stamp_ns))
+        return int(self.instant_of[topic][i]) if i < len(stamps) and stamps[i] == stamp_ns else None
+
+    def members(self, k: int) -> list[str]:
+        """The topics with a message in instant `k`."""
+        out = []
+        for topic, of in self.instant_of.items():
+            i = int(np.searchsorted(of, k))
+            if i < len(of) and of[i] == k:
+                out.append(topic)
+        return out
+
+
 class TimelineSynchronizer:
     """Sets per instant of a known timeline: a set goes out once every message the timeline holds for
     its instant has arrived (same `add` interface as ApproximateTimeSynchronizer).
 
     Args:
-        instants: the timeline (`group_instants`).
+        timeline: the bag's instants.
         max_pending: instants kept waiting for a message; beyond, the oldest goes out with what it has
             (a message the timeline promised but the bag did not deliver, e.g. past damage).
     """
 
-    def __init__(self, instants: list[Instant], max_pending: int = 64):
-        self.instants = instants
+    def __init__(self, timeline: Timeline, max_pending: int = 64):
+        self.timeline = timeline
         self.max_pending = max_pending
-        self.inputs = sorted({t for i in instants for t in i.members})
+        self.inputs = sorted(timeline.stamps)
         self.stats = SyncStats(evicted_per_input={name: 0 for name in self.inputs})
         self.incomplete = 0   # sets sent out without a member the timeline promised
         self.unexpected = 0   # messages whose (topic, stamp) is not on the timeline
-        self._slot = {(t, s): k for k, i in enumerate(instants) for t, s in i.members.items()}
         self._pending: dict[int, dict[str, Any]] = {}
 
     def add(self, input_name: str, stamp_ns: int | None, msg: Any) -> list[tuple[int, dict[str, Any]]]:
-        k = self._slot.get((input_name, stamp_ns))
+        k = None if stamp_ns is None else self.timeline.instant(input_name, stamp_ns)
         if k is None:
             self.unexpected += 1
             log.warning("a message on %s stamped %s ns is not on the bag's timeline; ignored", input_name, stamp_ns)
@@ -77,7 +137,7 @@ class TimelineSynchronizer:
         members = self._pending.setdefault(k, {})
         members[input_name] = msg
         out = []
-        if len(members) == len(self.instants[k].members):
+        if len(members) == self.timeline.instant_size[k]:
             del self._pending[k]
             out.append(self._emit(k, members))
         while len(self._pending) > self.max_pending:
@@ -92,13 +152,14 @@ class TimelineSynchronizer:
         return out
 
     def _emit(self, k: int, members: dict[str, Any], incomplete: bool = False) -> tuple[int, dict[str, Any]]:
+        stamp = int(self.timeline.instant_stamp[k])
         if incomplete:
             self.incomplete += 1
-            missing = sorted(set(self.instants[k].members) - set(members))
+            missing = sorted(set(self.timeline.members(k)) - set(members))
             log.warning("frame stamped %d ns goes out without %s (on the bag's timeline, never delivered)",
-                        self.instants[k].stamp_ns, ", ".join(missing))
+                        stamp, ", ".join(missing))
         self.stats.matched_sets += 1
-        return self.instants[k].stamp_ns, members
+        return stamp, members
 
     def pending(self) -> dict[str, int]:
         counts = {name: 0 for name in self.inputs}

@@ -26,7 +26,7 @@ from ..evaluation import GroundTruthScore, mean_shared_volume, score_against_gro
 from ..overlay import draw_people, side_by_side
 from ..inputs import camera_streams
 from ..pipeline import RefinerPipeline
-from ..timeline import Instant, group_instants
+from ..timeline import Timeline
 
 log = logging.getLogger(__name__)
 GROUND_TRUTH_TOPIC = "/groundtruth/people"
@@ -193,7 +193,7 @@ def run_bag(bag_in: str | Path, bag_out: str | Path, config: RefinerConfig, *, c
     return run
 
 
-def read_timeline(reader: BagReader, config: RefinerConfig, topics) -> list[Instant]:
+def read_timeline(reader: BagReader, config: RefinerConfig, topics) -> Timeline:
     """The bag's instants over the synchronised topics (header stamps, payloads not decoded): frames are
     then formed per stamp over the cameras the bag holds there. A damaged bag gives the instants before
     the damage (the replay stops there too)."""
@@ -204,7 +204,7 @@ def read_timeline(reader: BagReader, config: RefinerConfig, topics) -> list[Inst
         stamps.extend(reader.header_stamps([t for t in synced if t in topics]))
     except BagError as exc:
         log.warning("timeline: %s; it ends there (as the replay will)", exc)
-    return group_instants(stamps, config.slop)
+    return Timeline.from_stamps(stamps, config.slop)
 
 
 def _expected_frames(topics, pipeline: RefinerPipeline) -> int | None:

@@ -182,9 +182,12 @@ def test_a_camera_info_that_repeats_is_no_change(sample_bag):
     ({"a": [0.0, 0.005]}, 0.01, [{"a"}, {"a"}]),                   # one message per topic per instant
 ])
 def test_instants_group_as_the_synchroniser_matches(stamps_s, slop, expected):
-    from avatarpose_ros.timeline import group_instants
+    from avatarpose_ros.timeline import Timeline, group_instants
     pairs = [(t, int(s * 1e9)) for t, ss in stamps_s.items() for s in ss]
     assert [set(i.members) for i in group_instants(pairs, slop)] == expected
+    timeline = Timeline.from_stamps(pairs, slop)  # the compact form a bag replay uses
+    assert [set(timeline.members(k)) for k in range(len(timeline))] == expected
+    assert list(timeline.instant_stamp) == [i.stamp_ns for i in group_instants(pairs, slop)]
 
 
 def test_live_a_gap_shorter_than_the_timeout_loses_no_frame(sample_bag):
