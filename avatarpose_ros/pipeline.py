@@ -197,20 +197,22 @@ class RefinerPipeline:
         self._recent[topic].append((stamp, msg))
         self._topic_last[topic] = max(stamp, self._topic_last.get(topic, -1))
         self._first_stamp = stamp if self._first_stamp is None else self._first_stamp
+        resynced = False
         if stamp > self._latest:
             self._latest = stamp
             if self._timeline is None:
-                self._check_cameras()
-        if self._timeline is None and self._fill_gaps():
-            return  # re-offered to the new synchroniser with the rest
+                resynced = self._check_cameras()
+        if self._timeline is None and (self._fill_gaps() or resynced):
+            return  # this message was offered to the new synchroniser with the rest
         for set_stamp, members in self._sync.add(topic, stamp, msg):
             self._on_set(set_stamp, members)
 
-    def _check_cameras(self, timeout_s: float | None = None) -> None:
+    def _check_cameras(self, timeout_s: float | None = None) -> bool:
+        """Drop the cameras silent for the timeout; returns whether any was (the synchroniser is new)."""
         timeout = int((self.config.camera_timeout if timeout_s is None else timeout_s) * 1e9)
         stopped = [c for c in self._active if self._latest - self._camera_last.get(c, self._first_stamp) > timeout]
         if not stopped or len(stopped) == len(self._active):
-            return
+            return False
         for camera in stopped:
             last = self._camera_last.get(camera)
             self.stats.stopped_cameras[camera] = -1 if last is None else last
@@ -221,6 +223,7 @@ class RefinerPipeline:
                     ", ".join(stopped), self.config.camera_timeout,
                     ", ".join(str(self.stats.stopped_cameras[c]) for c in stopped), ", ".join(self._active))
         self._resync()
+        return True
 
     def _resync(self) -> None:
         """A new synchroniser over the active cameras, offered the messages not yet in a frame."""

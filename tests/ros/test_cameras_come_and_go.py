@@ -242,3 +242,23 @@ def test_live_a_lost_image_costs_that_image_not_the_frame(sample_bag):
     assert pipeline.stats.camera_events == [] and all(len(f.people) == 2 for f in pipeline.results)
     views = [int(n) for _, _, v in diagnostics(out) if "window" in v for n in v["views_per_frame"].split(",")]
     assert views == [4] * 16  # the view keeps its keypoints
+
+
+def test_live_batched_delivery_per_topic_still_keeps_every_frame(sample_bag):
+    """The DDS transport takes each reader's samples in turn: messages come grouped by topic (here four
+    frames at a time), in stamp order per topic only."""
+    stamps = bag_stamps(sample_bag)
+    gap = set(stamps[5:11])
+    out = []
+    pipeline = RefinerPipeline(LIVE.replace(camera_timeout=0.5, window=4, stride=4),
+                               lambda topic, _t, _s, msg: out.append((topic, msg)), threaded=False, keep_results=True)
+    with BagReader(sample_bag) as bag:
+        messages = [(t, s, m) for t, _, s, m in bag.messages([t for t in pipeline.subscriptions() if t in bag.topics])
+                    if not (t.startswith("/cam1/") and s in gap)]
+    batched = sorted(messages, key=lambda x: (x[0] != "/tf_static", stamps.index(x[1]) // 4, x[0], x[1]))
+    for topic, _, msg in batched:
+        pipeline.feed(topic, msg)
+    pipeline.finish()
+    assert [f.stamp_ns for f in pipeline.results] == stamps and pipeline.stats.out_of_order == 0
+    views = [int(n) for _, _, v in diagnostics(out) if "window" in v for n in v["views_per_frame"].split(",")]
+    assert views == [4] * 5 + [3] * 6 + [4] * 5
