@@ -64,6 +64,9 @@ def camera_streams(config: RefinerConfig, camera: str, *, has_topic=lambda topic
                          opt(config.use_masks, config.mask_topic), config.topic(camera, config.camera_info_topic))
 
 
+MAX_CALIBRATIONS = 8  # CameraInfo changes kept per camera (frames older than the oldest kept use it)
+
+
 def _info_key(msg) -> tuple:
     """What of a CameraInfo makes a camera: size, model, intrinsics, frame (not the stamp)."""
     return (int(msg.width), int(msg.height), str(msg.distortion_model), tuple(map(float, msg.k)),
@@ -129,6 +132,7 @@ class Calibration:
                             camera, stamp, what)
             history.append((stamp, msg))
             history.sort(key=lambda item: item[0])
+            del history[:-MAX_CALIBRATIONS]  # a flapping driver must not grow it without end
             for key in [k for k in self._cameras if k[0] == camera]:
                 del self._cameras[key]
 
