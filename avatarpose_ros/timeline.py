@@ -1,12 +1,12 @@
-"""A bag's timeline: which synchronised topics hold a message at each instant, known before the replay.
+"""Timelines: which synchronised topics hold a message at each instant, so that a frame need not wait
+for a camera that is known to be missing at its stamp.
 
-Live, a message that has not arrived may still be on its way, so the ApproximateTimeSynchronizer waits
-for every active input and a camera is only given up after `camera_timeout`. A bag's stamps are all known
-up front (`BagReader.header_stamps` reads them without decoding payloads), so each instant's set is
-complete as soon as the messages the bag holds for it are in: a camera missing at a stamp is known to
-be missing, not late, and its partners' frame goes out without it. Instants are grouped as the
-synchroniser matches (stamps of one set span less than `slop`), and stamped as it stamps a set: with
-the newest member's stamp.
+A bag's stamps are all known up front (`BagReader.header_stamps` reads them without decoding payloads):
+`Timeline` holds them and `TimelineSynchronizer` sends each instant's set out as soon as the messages the
+bag holds for it are in. Live, only the past is known: each input's messages come in stamp order, so once
+every input has sent a later stamp an instant is final (`decided_sets`). Instants are grouped as the
+ApproximateTimeSynchronizer matches (stamps of one set span less than `slop`, one message per topic),
+and stamped as it stamps a set: with the newest member's stamp.
 """
 from __future__ import annotations
 
