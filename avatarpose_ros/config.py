@@ -33,7 +33,9 @@ class RefinerConfig:
         offline: process a whole bag as one sequence (one window of every frame).
         slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
-        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on.
+        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on; also
+            how far one camera's stamp may leap ahead of the others before it is refused (intake.py).
+        max_people: detections kept per camera image (the highest scoring); more are counted and warned.
         stage: "init" (initialisation) or "full" (initialisation, then avatar-guided refinement).
         preset: name of the init stage's preset ("default", "joints").
         refine_preset: the refinement's preset ("cpu_fast": 2 CPU cores; "gpu_quality": one GPU).
@@ -67,6 +69,7 @@ class RefinerConfig:
     queue_size: int = 30
     work_queue: int = 4
     camera_timeout: float = 0.5
+    max_people: int = 20
     stage: str = "init"
     preset: str = "default"
     refine_preset: str = "cpu_fast"
@@ -89,8 +92,9 @@ class RefinerConfig:
                                f"stride {self.stride}")
         if self.slop <= 0:
             raise RefinerError(f"slop must be > 0 seconds (message_filters never matches at 0), got {self.slop}")
-        if self.queue_size < 1 or self.work_queue < 1:
-            raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
+        if self.queue_size < 1 or self.work_queue < 1 or self.max_people < 1:
+            raise RefinerError(f"queue_size, work_queue and max_people must be >= 1, got {self.queue_size}, "
+                               f"{self.work_queue}, {self.max_people}")
         if self.sensor_qos not in ("sensor_data", "reliable"):
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.avatar_timeout <= 0:

@@ -2,8 +2,11 @@
 
 Calibration is static: CameraInfo (latest per camera) plus /tf_static, or an OpenCV calibration folder.
 Images, masks and keypoints are synchronised. A view whose image or mask cannot be used (unsupported
-encoding, size not matching its CameraInfo) keeps its keypoints; the problem is logged once per camera and
-topic and counted, so a bad stream degrades the output instead of stopping it.
+encoding, declared size not matching its CameraInfo: checked before any pixel is decoded) keeps its
+keypoints; keypoints of a skeleton the init stage cannot use, or of another skeleton than the stream's, are
+skipped; inf coordinates and bad scores are missing joints; beyond `max_people` detections a view keeps the
+highest scoring. Each problem is logged once per kind and counted, so a bad stream degrades the output
+instead of stopping it.
 """
 from __future__ import annotations
 
@@ -15,11 +18,12 @@ from pathlib import Path
 from avatarpose_core.cameras import Camera, read_opencv_calibration
 from avatarpose_core.capture import CaptureError, MultiViewFrame, ViewFrame
 from avatarpose_core.people import PeopleFrame
-from avatarpose_core.rosmsg import (RosMsgError, cameras_from_ros, compressed_to_rgb, image_to_mask, image_to_rgb,
-                                    keypoints_from_msg, people_from_msg)
+from avatarpose_core.rosmsg import (RosMsgError, cameras_from_ros, compressed_size, compressed_to_rgb, image_size,
+                                    image_to_mask, image_to_rgb, keypoints_from_msg, nonfinite_joints, people_from_msg)
 
 from .config import RefinerConfig
 from .errors import RefinerError
+from .intake import ProblemLog
 
 log = logging.getLogger(__name__)
 
@@ -122,18 +126,21 @@ class Calibration:
 class FrameAssembler:
     """Synchronised message sets -> MultiViewFrame (and upstream PeopleFrame when people come in)."""
 
-    def __init__(self, streams: dict[str, CameraStreams], calibration: Calibration, people_in_topic: str = ""):
+    def __init__(self, streams: dict[str, CameraStreams], calibration: Calibration, people_in_topic: str = "", *,
+                 problems: ProblemLog | None = None, max_people: int = 20):
         self.streams = streams
         self.calibration = calibration
         self.people_in_topic = people_in_topic
-        self.problems: Counter[str] = Counter()  # "topic: what" -> occurrences
-        self.problem_text: dict[str, str] = {}    # "topic: what" -> the message of its first occurrence
+        self.max_people = max_people
+        self.log = problems if problems is not None else ProblemLog()
+        self.problems: Counter[str] = self.log.counts  # "topic: what" -> occurrences
+        self.problem_text: dict[str, str] = self.log.text  # "topic: what" -> the message of its first occurrence
+        self.skeleton: str | None = None  # the stream's, fixed by the first keypoints used
+        from avatarpose_core.init.initialiser import SKELETON_JOINTS
+        self._joints = dict(SKELETON_JOINTS)  # skeleton -> joints, those the init stage can use
 
     def _problem(self, key: str, text: str) -> None:
-        if key not in self.problems:
-            self.problem_text[key] = text
-            log.warning("%s (shown once; later occurrences are counted in /diagnostics)", text)
-        self.problems[key] += 1
+        self.log.report(key, text)
 
     def assemble(self, index: int, stamp_ns: int, members: dict[str, object]
                  ) -> tuple[MultiViewFrame, PeopleFrame | None]:
@@ -147,12 +154,7 @@ class FrameAssembler:
                 continue
             image = self._image(st, camera, members.get(st.image)) if st.image else None
             mask = self._mask(st, camera, members.get(st.mask)) if st.mask else None
-            keypoints = []
-            if st.keypoints and st.keypoints in members:
-                try:
-                    keypoints = keypoints_from_msg(members[st.keypoints], topic=st.keypoints)
-                except RosMsgError as exc:
-                    self._problem(f"{st.keypoints}: bad", f"{exc}; that view's keypoints are skipped")
+            keypoints = self._keypoints(st, members[st.keypoints]) if st.keypoints and st.keypoints in members else []
             views[name] = ViewFrame(camera=camera, image=image, mask=mask, keypoints=keypoints)
         people = None
         if self.people_in_topic and self.people_in_topic in members:
@@ -162,8 +164,44 @@ class FrameAssembler:
                 self._problem(f"{self.people_in_topic}: bad", str(exc))
         return MultiViewFrame(index=index, stamp_ns=stamp_ns, views=views), people
 
+    def _keypoints(self, st: CameraStreams, msg) -> list:
+        topic = st.keypoints
+        try:
+            people = keypoints_from_msg(msg, topic=topic)
+        except RosMsgError as exc:
+            self._problem(f"{topic}: bad", f"{exc}; that view's keypoints are skipped")
+            return []
+        if not people:
+            return []
+        skeleton, joints = people[0].skeleton, people[0].num_joints
+        if skeleton not in self._joints:
+            self._problem(f"{topic}: skeleton", f"topic {topic}: skeleton {skeleton!r} is not one the init stage "
+                          f"uses ({', '.join(sorted(self._joints))}); that view's keypoints are skipped")
+            return []
+        if self.skeleton is not None and skeleton != self.skeleton:
+            self._problem(f"{topic}: skeleton", f"topic {topic}: skeleton {skeleton!r} in a {self.skeleton} stream; "
+                          "that view's keypoints are skipped")
+            return []
+        if wrong := [p for p in people if p.num_joints != self._joints[skeleton]]:
+            self._problem(f"{topic}: joints", f"topic {topic}: {len(wrong)} {skeleton} detection(s) with "
+                          f"{wrong[0].num_joints} joints instead of {self._joints[skeleton]}; those are skipped")
+            people = [p for p in people if p.num_joints == self._joints[skeleton]]
+        if nonfinite_joints(msg):
+            self._problem(f"{topic}: non-finite", f"topic {topic}: inf coordinates or non-finite/negative scores; "
+                          "those joints are treated as missing")
+        if len(people) > self.max_people:
+            self._problem(f"{topic}: too many people", f"topic {topic}: {len(people)} detections in one image; the "
+                          f"{self.max_people} highest scoring are kept (max_people)")
+            order = sorted(range(len(people)), key=lambda i: -float(people[i].scores.sum()))
+            people = [people[i] for i in sorted(order[: self.max_people])]
+        if people:
+            self.skeleton = skeleton
+        return people
+
     def _image(self, st: CameraStreams, camera: Camera, msg):
         if msg is None:
+            return None
+        if not self._declared_size_fits(st.image, st.camera, camera, msg, "image"):
             return None
         try:
             rgb = compressed_to_rgb(msg, topic=st.image) if hasattr(msg, "format") else image_to_rgb(msg, topic=st.image)
@@ -175,12 +213,28 @@ class FrameAssembler:
     def _mask(self, st: CameraStreams, camera: Camera, msg):
         if msg is None:
             return None
+        if not self._declared_size_fits(st.mask, st.camera, camera, msg, "mask"):
+            return None
         try:
             mask = image_to_mask(msg, topic=st.mask)
         except RosMsgError as exc:
             self._problem(f"{st.mask}: decode", f"{exc}; camera {st.camera} goes on without masks")
             return None
         return self._sized(st.mask, st.camera, camera, mask, "mask")
+
+    def _declared_size_fits(self, topic: str, name: str, camera: Camera, msg, what: str) -> bool:
+        """Whether the size an image message declares is its camera's (read from the header, so a bad or
+        huge declared size is refused before anything is decoded or allocated)."""
+        try:
+            width, height = compressed_size(msg, topic=topic) if hasattr(msg, "format") else image_size(msg, topic=topic)
+        except RosMsgError as exc:
+            self._problem(f"{topic}: decode", f"{exc}; camera {name} goes on without {what}s")
+            return False
+        if (width, height) != (camera.width, camera.height):
+            self._problem(f"{topic}: size", f"topic {topic}: {what} is {width}x{height} but the camera_info of "
+                          f"{name} says {camera.width}x{camera.height}; that {what} is not used")
+            return False
+        return True
 
     def _sized(self, topic: str, name: str, camera: Camera, pixels, what: str):
         if pixels.shape[:2] != (camera.height, camera.width):

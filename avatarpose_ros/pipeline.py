@@ -20,12 +20,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from avatarpose_core.people import PeopleFrame
-from avatarpose_core.rosmsg import stamp_ns as header_stamp
 
 from .config import RefinerConfig
 from .errors import RefinerError
 from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Calibration, CameraStreams,
                      FrameAssembler, camera_streams)
+from .intake import Intake, ProblemLog
 from .outputs import OutputPublisher, Sink
 from .stages import build_stages
 from .sync import ApproximateTimeSynchronizer
@@ -93,7 +93,10 @@ class RefinerPipeline:
         self.stages = build_stages(config)  # an unavailable stage fails here, before any input is read
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
-        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic)
+        self.problems = ProblemLog()  # bad input by kind, from arrival (intake) and assembly
+        self.intake = Intake(self.problems, config.world_frame, max_jump=config.camera_timeout)
+        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic,
+                                        problems=self.problems, max_people=config.max_people)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
         self.windower = Windower(config.window, config.stride, config.offline)
         self.worker = Worker(self._process, config.work_queue, threaded=threaded)
@@ -152,19 +155,32 @@ class RefinerPipeline:
         return list(self._active)
 
     # -- input ---------------------------------------------------------------------------------------
+    def feed_cdr(self, topic: str, msgtype: str, raw, typestore=None) -> None:
+        """Hand over one message as the CDR bytes a transport received: decoded (with `typestore`, default
+        ours), then fed; bytes that do not decode are counted per topic and skipped."""
+        msg = self.intake.decode(topic, msgtype, raw, typestore)
+        if msg is not None:
+            self.feed(topic, msg)
+
     def feed(self, topic: str, msg) -> None:
-        """Hand over one message (any thread, cheap): calibration is stored, streams are synchronised."""
+        """Hand over one message (one thread at a time, cheap): calibration is stored, streams are
+        synchronised; what cannot be used is counted and skipped (intake.py)."""
         if topic == "/tf_static":
-            self.calibration.add_tf_static(msg)
+            if self.intake.tf_static(msg, self.calibration.tf_static):
+                self.calibration.add_tf_static(msg)
             return
         if topic in self._info_camera:
-            self.calibration.add_camera_info(self._info_camera[topic], msg)
+            if self.intake.camera_info(self._info_camera[topic], topic, msg, self.calibration.tf_static):
+                self.calibration.add_camera_info(self._info_camera[topic], msg)
             return
         camera = self._topic_camera.get(topic)
         if camera is None and topic != self.config.people_in_topic:
             log.debug("ignoring a message on %s (not an input)", topic)
             return
-        stamp = header_stamp(msg.header)
+        voters = self._active + ([self.config.people_in_topic] if self.config.people_in_topic else [])
+        stamp = self.intake.stamp(topic, getattr(msg, "header", None), camera or topic, self._latest, voters)
+        if stamp is None:
+            return
         if camera is not None:
             if camera not in self._active:
                 return
@@ -269,7 +285,7 @@ class RefinerPipeline:
             state.frames += 1
 
     def _diagnostics(self, window: Window, stamp: int, timing: WindowTiming) -> None:
-        problems = dict(self.assembler.problems)
+        problems = dict(self.problems.counts)
         evicted = self._sync.stats.evicted
         level = WARN if (problems or self.stats.stopped_cameras or self.worker.dropped or self.stats.out_of_order) else OK
         message = "ok" if level == OK else "degraded: " + "; ".join(
@@ -284,5 +300,5 @@ class RefinerPipeline:
                   "latency_ms": f"{timing.latency_s * 1e3:.1f}",
                   "active_cameras": ",".join(self._active), "frames_total": self.stats.frames,
                   "dropped_windows": self.worker.dropped, "sync_evicted": evicted,
-                  "out_of_order": self.stats.out_of_order}
+                  "out_of_order": self.stats.out_of_order, "bad_input": self.problems.total()}
         self.outputs.publish_diagnostics(stamp, level, message, values)

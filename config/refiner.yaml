@@ -36,6 +36,8 @@ avatarpose_refiner:
     work_queue: 4
     # A camera silent for this many seconds (of message stamps) is dropped; the others go on.
     camera_timeout: 0.5
+    # Detections kept per camera image (the highest scoring); more are counted and warned about once.
+    max_people: 20
     # init: initialisation (association, triangulation, tracking, SMPL fit).
     # full: init, then avatar-guided refinement (personal avatars rendered against images and masks).
     stage: init

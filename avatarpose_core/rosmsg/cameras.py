@@ -79,9 +79,12 @@ def transform_matrix(transform) -> np.ndarray:
     norm = np.linalg.norm(q)
     if not np.isfinite(norm) or norm < 1e-9:
         raise RosMsgError(f"transform has an invalid rotation quaternion {q.tolist()}")
+    t = np.array([transform.translation.x, transform.translation.y, transform.translation.z], dtype=np.float64)
+    if not np.isfinite(t).all():
+        raise RosMsgError(f"transform has a non-finite translation {t.tolist()}")
     M = np.eye(4)
     M[:3, :3] = Rotation.from_quat(q / norm).as_matrix()
-    M[:3, 3] = [transform.translation.x, transform.translation.y, transform.translation.z]
+    M[:3, 3] = t
     return M
 
 
@@ -155,3 +158,21 @@ def cameras_from_ros(camera_infos: Mapping[str, object] | Iterable, tf_static: I
         except CalibrationError as exc:
             raise RosMsgError(f"camera {name!r} (CameraInfo in {info.header.frame_id!r}): {exc}") from exc
     return cameras
+
+
+def check_camera_info(msg, name: str) -> None:
+    """Refuse a CameraInfo whose intrinsics could never make a camera (non-finite or non-positive K,
+    non-finite D, a size outside 1..MAX_IMAGE_SIDE, an unsupported distortion model), before it is stored.
+
+    Raises:
+        RosMsgError: naming the camera and the field at fault.
+    """
+    from .images import MAX_IMAGE_SIDE
+    width, height = int(msg.width), int(msg.height)
+    if not (0 < width <= MAX_IMAGE_SIDE and 0 < height <= MAX_IMAGE_SIDE):
+        raise RosMsgError(f"camera {name!r} (CameraInfo in {msg.header.frame_id!r}): size {width}x{height} is "
+                          f"outside 1..{MAX_IMAGE_SIDE} px a side")
+    try:
+        camera_from_intrinsics(name, msg.k, msg.d, width, height, np.eye(4), distortion_model=msg.distortion_model)
+    except (CalibrationError, ValueError) as exc:
+        raise RosMsgError(f"camera {name!r} (CameraInfo in {msg.header.frame_id!r}): {exc}") from exc

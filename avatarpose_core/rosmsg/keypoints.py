@@ -38,19 +38,36 @@ def keypoints_to_msg(people: list[PersonKeypoints2D], stamp_ns: int, frame_id: s
 def keypoints_from_msg(msg, *, topic: str = "") -> list[PersonKeypoints2D]:
     """The people of a PersonKeypoints2DArray, each with the array's skeleton.
 
+    A joint with an inf coordinate (made NaN) or a non-finite or negative score (made 0) is missing:
+    detectors write NaN, inf or -1 for joints they did not find, and one such joint must not cost the view.
+    `nonfinite_joints(msg)` counts them, for callers that report it.
+
     Raises:
         RosMsgError: x, y and score of a person differ in length; names the topic and person.
     """
     where = f"topic {topic}" if topic else f"PersonKeypoints2DArray in {msg.header.frame_id!r}"
     out = []
     for i, person in enumerate(msg.people):
-        x, y, score = (np.asarray(v, np.float32) for v in (person.x, person.y, person.score))
+        x, y, score = (np.array(v, np.float32) for v in (person.x, person.y, person.score))
         if not x.size == y.size == score.size:
             raise RosMsgError(f"{where}: person {i} (id {person.person_id}) has {x.size} x, {y.size} y and "
                               f"{score.size} score values")
+        x[np.isinf(x)], y[np.isinf(y)] = np.nan, np.nan
+        score[~np.isfinite(score) | (score < 0)] = 0.0
         try:
             out.append(PersonKeypoints2D(points=np.stack([x, y], axis=1), scores=score, skeleton=msg.skeleton,
                                          person_id=int(person.person_id)))
         except CaptureError as exc:
             raise RosMsgError(f"{where}: person {i}: {exc}") from exc
     return out
+
+
+def nonfinite_joints(msg) -> int:
+    """Joints of a PersonKeypoints2DArray with an inf coordinate or an inf, NaN or negative score (NaN
+    coordinates are the documented way to say missing and are not counted)."""
+    count = 0
+    for person in msg.people:
+        x, y, score = (np.asarray(v, np.float32) for v in (person.x, person.y, person.score))
+        if x.size == y.size == score.size:
+            count += int(np.count_nonzero(np.isinf(x) | np.isinf(y) | ~np.isfinite(score) | (score < 0)))
+    return count

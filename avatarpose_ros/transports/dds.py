@@ -35,14 +35,15 @@ def run_dds(config: RefinerConfig, *, domain: int | None = None, duration: float
                                threaded=True, block=False, typestore=node.store)
     last_input = [0.0]
 
-    def on_message(topic: str, msg) -> None:
+    def on_message(topic: str, raw: bytes, msgtype: str) -> None:
         last_input[0] = time.monotonic()
-        pipeline.feed(topic, msg)
+        pipeline.feed_cdr(topic, msgtype, raw, node.store)  # bytes that do not decode are counted there
 
     for topic, msgtype in pipeline.subscriptions().items():
         qos = default_qos_name(topic, msgtype)
         qos = config.sensor_qos if qos == "sensor_data" else qos
-        node.subscribe(topic, msgtype, on_message, qos=qos, depth=max(config.queue_size, 10))
+        node.subscribe(topic, msgtype, lambda t, raw, m=msgtype: on_message(t, raw, m), qos=qos,
+                       depth=max(config.queue_size, 10), raw=True)
     node.spin()
     log.info("refiner on DDS domain %d: cameras %s, stage %s; outputs %s", domain, ", ".join(config.cameras),
              config.stage, ", ".join(t.topic for t in output_topics(config).values()))

@@ -93,14 +93,15 @@ class DdsNode:
         return sum(len(r.get_matched_publications()) for r, t, *_ in self._readers if t == topic)
 
     def subscribe(self, topic: str, msgtype: str, callback: Callable[[str, object], None], qos: str | None = None,
-                  depth: int | None = None) -> None:
-        """Call `callback(topic, msg)` (on the reader thread) for every message of `topic`."""
+                  depth: int | None = None, *, raw: bool = False) -> None:
+        """Call `callback(topic, msg)` (on the reader thread) for every message of `topic`; with `raw`,
+        `callback(topic, cdr_bytes)` undecoded (the refiner decodes through RefinerPipeline.feed_cdr)."""
         qos = qos or default_qos_name(topic, msgtype)
         reader = DataReader(self.participant, self._topic(topic, msgtype),
                             qos=endpoint_qos(qos, self._typehash(msgtype), depth))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self._waitset.attach(condition)
-        self._readers.append((reader, topic, msgtype, callback, condition))
+        self._readers.append((reader, topic, msgtype if not raw else None, callback, condition))
 
     def spin(self) -> None:
         """Start the reader thread (returns at once)."""
@@ -115,13 +116,16 @@ class DdsNode:
                 for sample in reader.take(64):
                     if not hasattr(sample, "data"):
                         continue  # an invalid sample (instance state change)
-                    try:
-                        msg = self.store.deserialize_cdr(sample.data, msgtype)
-                    except Exception as exc:
-                        self.decode_errors += 1
-                        log.warning("topic %s: cannot decode a %s sample (%d bytes): %s", topic, msgtype,
-                                    len(sample.data), exc)
-                        continue
+                    if msgtype is None:  # a raw subscription: the callback decodes
+                        msg = sample.data
+                    else:
+                        try:
+                            msg = self.store.deserialize_cdr(sample.data, msgtype)
+                        except Exception as exc:
+                            self.decode_errors += 1
+                            log.warning("topic %s: cannot decode a %s sample (%d bytes): %s", topic, msgtype,
+                                        len(sample.data), exc)
+                            continue
                     try:
                         callback(topic, msg)
                     except Exception:
