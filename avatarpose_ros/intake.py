@@ -59,6 +59,8 @@ class Intake:
         self.world_frame = world_frame
         self.max_jump_ns = int(max_jump * 1e9)
         self._ahead: dict[str, int] = {}  # voter -> its newest refused stamp beyond the jump
+        #: after a jump every voter agreed on: voter -> its stamp there (the pipeline marks them all alive)
+        self.followed: dict[str, int] = {}
 
     def decode(self, topic: str, msgtype: str, raw, typestore=None):
         """The message in `raw` (CDR bytes), or None (counted) where it does not decode."""
@@ -70,6 +72,7 @@ class Intake:
 
     def stamp(self, topic: str, header, voter: str, latest: int, voters: list[str]) -> int | None:
         """The header's stamp in ns, or None (counted) where it is invalid or an unconfirmed leap ahead."""
+        self.followed = {}
         try:
             sec, nanosec = int(header.stamp.sec), int(header.stamp.nanosec)
         except (AttributeError, TypeError, ValueError):
@@ -86,6 +89,7 @@ class Intake:
         self._ahead[voter] = stamp
         ahead = [self._ahead[v] for v in voters if v in self._ahead]
         if len(ahead) == len(voters) and max(ahead) - min(ahead) <= self.max_jump_ns:
+            self.followed = {v: self._ahead[v] for v in voters}
             self._ahead.clear()
             log.warning("every camera's stamps jumped %.3f s ahead: following them", (stamp - latest) / 1e9)
             return stamp

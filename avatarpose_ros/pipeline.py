@@ -181,6 +181,8 @@ class RefinerPipeline:
         stamp = self.intake.stamp(topic, getattr(msg, "header", None), camera or topic, self._latest, voters)
         if stamp is None:
             return
+        for voter, seen in self.intake.followed.items():  # the whole rig jumped: none of it is silent
+            self._camera_last[voter] = max(seen, self._camera_last.get(voter, -1))
         if camera is not None:
             if camera not in self._active:
                 return
