@@ -5,14 +5,16 @@ transport's path: decode, intake checks, synchroniser, assembly, stages).
 
 The clean stream is a bag's frames (keypoints, images, masks, camera_info; /tf_static first) played in
 passes, each pass restamped after the last and followed by a gap of a few frame periods. The fuzzed
-stream is the same with `--messages` bad messages added (tools/mutations.py): stray ones after each
-good frame (stale, duplicate, invalid or leaping stamps, bytes that do not decode, bad /tf_static and
-CameraInfo) and whole extra frames in the gaps whose messages are bad in content (100000 x 100000 images,
-encodings that do not match the data, NaN/inf keypoints, zero or 50 people, wrong skeletons). Both
-streams go through a pipeline at the init stage (`joints` preset, one frame a window) and the report
-checks that nothing raised or stalled, that every bad message of a kind that must be refused was counted
-under that kind and warned about once per kind, and that the published people of every good frame equal
-the clean run's (joints exactly, track ids up to one consistent renaming). JSON on the last line.
+stream adds `--messages` bad messages (tools/mutations.py): stray ones after each good frame (stale,
+duplicate, invalid or leaping stamps, bytes that do not decode, bad /tf_static and CameraInfo) and extra
+frames in the gaps with bad content (100000 x 100000 images, encodings that do not match the data,
+NaN/inf keypoints, zero or 50 people, wrong skeletons, random bytes). The reference run gets the clean
+stream plus the same extra frames with each bad message replaced by what the refiner must make of it
+(tracking carries state from frame to frame, so a frame's people depend on the frames before it). Both
+go through a pipeline at the init stage (`joints` preset, one frame a window); the report checks that
+nothing raised or stalled, that every bad message of a kind that must be refused was counted under that
+kind, that each kind was warned about once, and that the people of every good frame (and of every
+extra frame) equal the reference run's: track ids and joints exactly. JSON on the last line.
 """
 from __future__ import annotations
 
@@ -75,6 +77,7 @@ class Context:
     """What a mutation may look at: the typestore and the good stamps sent so far."""
 
     store: object
+    max_people: int
     good_stamps: list[int] = field(default_factory=list)
     frame_index: int = 0
 
@@ -103,7 +106,7 @@ def _restamp(wire: Wire, shift: int) -> Wire:
 def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: int = 0) -> Streams:
     """The clean stream and the fuzzed one with `messages` bad messages (see the module docstring)."""
     rng = np.random.default_rng(seed)
-    ctx = Context(get_typestore())
+    ctx = Context(get_typestore(), RefinerConfig().max_people)
     span = (len(capture.stamps) + GAP_FRAMES) * capture.period
     clean, fuzzed, injected, bad_frames = list(capture.tf), list(capture.tf), [], []
     per_pass = [messages // passes + (p < messages % passes) for p in range(passes)]
@@ -118,6 +121,7 @@ def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: in
                 break  # keep at least one stray message per good frame
             stamp = frames[-1][0].stamp_ns + (g + 1) * capture.period
             template = [_restamp(w, stamp - w.stamp_ns) for w in synced(frames[-1])]
+            reference = list(template)
             picks = [m for m in FRAME if m.name == "random_bytes"] if rng.random() < 0.25 else \
                 [m for m in FRAME if m.name != "random_bytes"]
             count = 1 if picks[0].name == "random_bytes" else int(rng.integers(1, 4))
@@ -133,11 +137,15 @@ def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: in
                 mutation = options[int(rng.integers(0, len(options)))]
                 w = template[i]
                 template[i] = Wire(w.topic, w.msgtype, mutation.fn(rng, w, ctx), w.stamp_ns)
+                if mutation.equivalent is not None:
+                    reference[i] = Wire(w.topic, w.msgtype, mutation.equivalent(template[i], w, ctx), w.stamp_ns)
+                else:
+                    reference[i] = template[i]
                 injected.append(Injected(mutation.name, w.topic, mutation.expect))
                 chosen += 1
             budget -= chosen
             bad_frames.append(stamp)
-            gap_items.append(template)
+            gap_items.append((template, reference))
         strays = [budget // len(frames) + (k < budget % len(frames)) for k in range(len(frames))]
         for k, frame in enumerate(frames):
             clean.extend(frame)
@@ -153,8 +161,9 @@ def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: in
                 w = pool[int(rng.integers(0, len(pool)))]
                 fuzzed.append(Wire(w.topic, w.msgtype, mutation.fn(rng, w, ctx), w.stamp_ns))
                 injected.append(Injected(mutation.name, w.topic, mutation.expect))
-        for template in gap_items:
+        for template, reference in gap_items:
             fuzzed.extend(template)
+            clean.extend(reference)
     return Streams(clean, fuzzed, ctx.good_stamps, bad_frames, injected)
 
 
@@ -180,25 +189,18 @@ def run_stream(stream: list[Wire], cameras: list[str], config: RefinerConfig | N
     return pipeline, time.perf_counter() - start, slowest
 
 
-def compare_people(clean: RefinerPipeline, fuzzed: RefinerPipeline, stamps: list[int]) -> list[int]:
-    """Good frame stamps whose published people differ (joints exactly; track ids up to one renaming)."""
-    a = {f.stamp_ns: f.people for f in clean.results}
+def compare_people(reference: RefinerPipeline, fuzzed: RefinerPipeline, stamps: list[int]) -> list[int]:
+    """Stamps among `stamps` whose published people differ (count, track ids, joints exactly, NaN = NaN)."""
+    a = {f.stamp_ns: f.people for f in reference.results}
     b = {f.stamp_ns: f.people for f in fuzzed.results}
-    renaming: dict[int, int] = {}
-    bad = []
+    differ = []
     for stamp in stamps:
         pa, pb = a.get(stamp), b.get(stamp)
-        if pa is None or pb is None or len(pa) != len(pb):
-            bad.append(stamp)
-            continue
-        for x in pa:
-            match = [y for y in pb if np.array_equal(x.joints, y.joints, equal_nan=True)]
-            if len(match) != 1 or renaming.setdefault(x.track_id, match[0].track_id) != match[0].track_id:
-                bad.append(stamp)
-                break
-    if len(set(renaming.values())) != len(renaming):
-        bad.append(-1)  # two clean tracks became one
-    return bad
+        if (pa is None) != (pb is None) or (pa is not None and (
+                [p.track_id for p in pa] != [p.track_id for p in pb]
+                or not all(np.array_equal(x.joints, y.joints, equal_nan=True) for x, y in zip(pa, pb)))):
+            differ.append(stamp)
+    return differ
 
 
 def fuzz(messages: int, *, seed: int = 0, bag: Path = SAMPLE_BAG, passes: int | None = None,
@@ -227,14 +229,16 @@ def fuzz(messages: int, *, seed: int = 0, bag: Path = SAMPLE_BAG, passes: int | 
         if counted < sent:
             shortfall[" | ".join(sorted(keys))] = {"sent": sent, "counted": counted}
     mismatched = compare_people(clean, fuzzed, streams.good_stamps)
+    bad_mismatched = compare_people(clean, fuzzed, streams.bad_frames)
     published = {f.stamp_ns for f in fuzzed.results}
     once = {text: n for text, n in warnings.texts.items() if "shown once" in text}  # ProblemLog's warnings
     return {
         "messages": len(streams.injected), "seed": seed, "passes": passes, "good_frames": len(streams.good_stamps),
-        "good_frames_equal": len(streams.good_stamps) - len(mismatched) if -1 not in mismatched else 0,
-        "mismatched_frames": mismatched[:20], "clean_frames_published": len(clean.results),
+        "good_frames_equal": len(streams.good_stamps) - len(mismatched), "mismatched_frames": mismatched[:20],
+        "clean_frames_published": len(set(streams.good_stamps) & {f.stamp_ns for f in clean.results}),
         "bad_frames_sent": len(streams.bad_frames),
         "bad_frames_processed": len(published & set(streams.bad_frames)),
+        "bad_frames_as_reference": len(streams.bad_frames) - len(bad_mismatched),
         "mutations": dict(sorted(Counter(i.mutation for i in streams.injected).items())),
         "problems": dict(sorted(counts.items())), "problem_kinds": len(counts),
         "kinds_warned_once": len(once) == len(counts) and all(n == 1 for n in once.values()),
@@ -254,7 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
     report = fuzz(args.messages, seed=args.seed, bag=args.bag, passes=args.passes, show_warnings=args.show_warnings)
-    ok = not report["uncounted"] and report["good_frames_equal"] == report["good_frames"] and report["kinds_warned_once"]
+    ok = (not report["uncounted"] and report["good_frames_equal"] == report["good_frames"] == report["clean_frames_published"]
+          and report["bad_frames_as_reference"] == report["bad_frames_sent"] and report["kinds_warned_once"])
     report["ok"] = ok
     print(json.dumps(report))
     return 0 if ok else 1

@@ -7,7 +7,10 @@ Two families, by where the bad message can land:
 - frame mutations (`FRAME`): one message of a complete extra frame (stamped between the good frames) is
   replaced, so the set is assembled and the assembler's checks run on it (declared sizes, encodings,
   keypoints, people counts).
-Each mutation is `fn(rng, wire, ctx) -> bytes`; `expect` names the problem kinds (suffixes of ProblemLog
+Each mutation is `fn(rng, wire, ctx) -> bytes`; a frame mutation's `equivalent` gives the message the
+refiner must treat it as (the reference run gets that instead: the image it refuses is one the `joints`
+preset never looks at, inf joints are NaN joints, 50 people are the 20 best, a skeleton it refuses is an
+empty view). `expect` names the problem kinds (suffixes of ProblemLog
 keys) one of which it must be counted as, empty where the result may be harmless (random bytes that still
 decode into a usable message, a duplicate that only ever meets its own stale frame).
 """
@@ -41,6 +44,9 @@ class Mutation:
     types: tuple[str, ...]  # message types it applies to
     fn: Callable
     expect: tuple[str, ...]  # problem kinds it may be counted as; empty: it may be harmless
+    #: frame mutations: `equivalent(wire, original_wire, ctx) -> bytes`, what the refiner must make of the bad
+    #: message, for the reference run (None: the bad bytes themselves, whatever becomes of them)
+    equivalent: Callable | None = None
 
 
 def set_stamp(raw: bytes, stamp_ns: int) -> bytes:
@@ -222,6 +228,36 @@ def wrong_skeleton(rng, wire, ctx) -> bytes:
     return _edit(ctx, wire, change)
 
 
+# -- what the refiner must make of a frame mutation ----------------------------------------------------------
+def original(bad: Wire, good: Wire, ctx) -> bytes:
+    """An image the stage never reads: refused or not, the people are those of the good one."""
+    return good.raw
+
+
+def no_people(bad: Wire, good: Wire, ctx) -> bytes:
+    return zero_people(None, good, ctx)
+
+
+def inf_as_missing(bad: Wire, good: Wire, ctx) -> bytes:
+    def change(m):
+        people = []
+        for p in m.people:
+            x, y, score = (np.array(v, np.float32) for v in (p.x, p.y, p.score))
+            x[np.isinf(x)], y[np.isinf(y)] = np.nan, np.nan
+            score[~np.isfinite(score) | (score < 0)] = 0.0
+            people.append(_replace(p, x=x, y=y, score=score))
+        return _replace(m, people=people)
+    return _edit(ctx, bad, change)
+
+
+def best_people(bad: Wire, good: Wire, ctx) -> bytes:
+    def change(m):
+        order = sorted(range(len(m.people)), key=lambda i: -float(np.sum(m.people[i].score)))
+        keep = sorted(order[: ctx.max_people])
+        return _replace(m, people=[m.people[i] for i in keep])
+    return _edit(ctx, bad, change)
+
+
 ANY = (IMAGE, KEYPOINTS, INFO, TF)
 STAMPED = (IMAGE, KEYPOINTS, INFO)
 STRAY = [
@@ -240,12 +276,12 @@ STRAY = [
     Mutation("tf_cycle", (TF,), tf_cycle, ("bad",)),
 ]
 FRAME = [
-    Mutation("huge_image", (IMAGE,), huge_image, ("decode",)),
-    Mutation("wrong_size_image", (IMAGE,), wrong_size_image, ("size",)),
-    Mutation("encoding_mismatch", (IMAGE,), encoding_mismatch, ("decode",)),
-    Mutation("nonfinite_keypoints", (KEYPOINTS,), nonfinite_keypoints, ("non-finite",)),
+    Mutation("huge_image", (IMAGE,), huge_image, ("decode",), original),
+    Mutation("wrong_size_image", (IMAGE,), wrong_size_image, ("size",), original),
+    Mutation("encoding_mismatch", (IMAGE,), encoding_mismatch, ("decode",), original),
+    Mutation("nonfinite_keypoints", (KEYPOINTS,), nonfinite_keypoints, ("non-finite",), inf_as_missing),
     Mutation("zero_people", (KEYPOINTS,), zero_people, ()),
-    Mutation("fifty_people", (KEYPOINTS,), fifty_people, ("too many people",)),
-    Mutation("wrong_skeleton", (KEYPOINTS,), wrong_skeleton, ("skeleton", "joints")),
+    Mutation("fifty_people", (KEYPOINTS,), fifty_people, ("too many people",), best_people),
+    Mutation("wrong_skeleton", (KEYPOINTS,), wrong_skeleton, ("skeleton", "joints"), no_people),
     Mutation("random_bytes", (IMAGE, KEYPOINTS), random_bytes, ()),
 ]
