@@ -33,7 +33,7 @@ from avatarpose_core.rosmsg import BagReader, get_typestore
 
 from ..config import RefinerConfig
 from ..pipeline import RefinerPipeline
-from .mutations import FRAME, STRAY, TF, Mutation, Wire, set_stamp
+from .mutations import FRAME, STRAY, TF, Wire
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE_BAG = REPO / "bags" / "handshake_18_01_19_01"
@@ -99,8 +99,8 @@ class Streams:
 
 
 def _restamp(wire: Wire, shift: int) -> Wire:
-    return wire if shift == 0 or wire.stamp_ns == 0 else Wire(wire.topic, wire.msgtype,
-                                                              set_stamp(wire.raw, wire.stamp_ns + shift), wire.stamp_ns + shift)
+    return wire if shift == 0 or wire.stamp_ns == 0 else Wire(wire.topic, wire.msgtype, wire.cdr,
+                                                              wire.stamp_ns + shift, restamp=True)
 
 
 def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: int = 0) -> Streams:

@@ -30,12 +30,18 @@ SECOND = 1_000_000_000
 
 @dataclass(frozen=True)
 class Wire:
-    """One message as a transport receives it."""
+    """One message as a transport receives it. With `restamp`, `raw` is `cdr` with its header stamp set to
+    `stamp_ns` when asked for (passes of a bag share the bytes of their images)."""
 
     topic: str
     msgtype: str
-    raw: bytes
+    cdr: bytes
     stamp_ns: int  # header stamp (0 for messages without a header)
+    restamp: bool = False
+
+    @property
+    def raw(self) -> bytes:
+        return set_stamp(self.cdr, self.stamp_ns) if self.restamp else self.cdr
 
 
 @dataclass(frozen=True)

@@ -96,12 +96,7 @@ class RefinerNode(Node):
 
     def _callback(self, topic: str, msgtype: str):
         def on_message(raw: bytes) -> None:
-            try:
-                msg = self.store.deserialize_cdr(raw, msgtype)
-            except Exception as exc:
-                self.get_logger().warning(f"topic {topic}: cannot decode {msgtype}: {exc}", throttle_duration_sec=5.0)
-                return
-            self.pipeline.feed(topic, msg)
+            self.pipeline.feed_cdr(topic, msgtype, raw, self.store)  # bytes that do not decode are counted there
         return on_message
 
     def _publish(self, topic: str, msgtype: str, stamp_ns: int, msg) -> None:
