@@ -87,6 +87,7 @@ class Injected:
     mutation: str
     topic: str
     expect: tuple[str, ...]
+    in_frame: bool = False  # one message of an extra frame (else a stray message)
 
 
 @dataclass
@@ -141,7 +142,7 @@ def build_streams(capture: CleanCapture, messages: int, *, passes: int, seed: in
                     reference[i] = Wire(w.topic, w.msgtype, mutation.equivalent(template[i], w, ctx), w.stamp_ns)
                 else:
                     reference[i] = template[i]
-                injected.append(Injected(mutation.name, w.topic, mutation.expect))
+                injected.append(Injected(mutation.name, w.topic, mutation.expect, in_frame=True))
                 chosen += 1
             budget -= chosen
             bad_frames.append(stamp)
@@ -236,7 +237,7 @@ def fuzz(messages: int, *, seed: int = 0, bag: Path = SAMPLE_BAG, passes: int | 
         "messages": len(streams.injected), "seed": seed, "passes": passes, "good_frames": len(streams.good_stamps),
         "good_frames_equal": len(streams.good_stamps) - len(mismatched), "mismatched_frames": mismatched[:20],
         "clean_frames_published": len(set(streams.good_stamps) & {f.stamp_ns for f in clean.results}),
-        "bad_frames_sent": len(streams.bad_frames),
+        "in_extra_frames": sum(i.in_frame for i in streams.injected), "bad_frames_sent": len(streams.bad_frames),
         "bad_frames_processed": len(published & set(streams.bad_frames)),
         "bad_frames_as_reference": len(streams.bad_frames) - len(bad_mismatched),
         "mutations": dict(sorted(Counter(i.mutation for i in streams.injected).items())),
