@@ -132,15 +132,15 @@ class FrameAssembler:
         self.calibration = calibration
         self.people_in_topic = people_in_topic
         self.max_people = max_people
-        self.log = problems if problems is not None else ProblemLog()
-        self.problems: Counter[str] = self.log.counts  # "topic: what" -> occurrences
-        self.problem_text: dict[str, str] = self.log.text  # "topic: what" -> the message of its first occurrence
+        self.problem_log = problems if problems is not None else ProblemLog()
+        self.problems: Counter[str] = self.problem_log.counts  # "topic: what" -> occurrences
+        self.problem_text: dict[str, str] = self.problem_log.text  # "topic: what" -> the message of its first occurrence
         self.skeleton: str | None = None  # the stream's, fixed by the first keypoints used
         from avatarpose_core.init.initialiser import SKELETON_JOINTS
         self._joints = dict(SKELETON_JOINTS)  # skeleton -> joints, those the init stage can use
 
     def _problem(self, key: str, text: str) -> None:
-        self.log.report(key, text)
+        self.problem_log.report(key, text)
 
     def assemble(self, index: int, stamp_ns: int, members: dict[str, object]
                  ) -> tuple[MultiViewFrame, PeopleFrame | None]:

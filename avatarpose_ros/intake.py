@@ -106,19 +106,19 @@ class Intake:
         except RosMsgError as exc:
             self.problems.report("/tf_static: bad", f"{exc}; that /tf_static message is not used")
             return False
-        new = False
-        for child, (parent, matrix) in after._parent.items():
-            old = before._parent.get(child)
+        new, known_links, links = False, before.links, after.links
+        for child, (parent, matrix) in links.items():
+            old = known_links.get(child)
             if old is None:
                 new = True
             elif not np.allclose(old[1], matrix, rtol=0, atol=1e-9):
                 self.problems.report("/tf_static: changed", f"/tf_static: transform {parent!r} -> {child!r} differs "
                                      "from the one already in use; the first is kept")
                 return False
-        for child in after._parent:
+        for child in links:
             chain = [child]
-            while chain[-1] in after._parent:
-                parent = after._parent[chain[-1]][0]
+            while chain[-1] in links:
+                parent = links[chain[-1]][0]
                 if parent in chain:
                     self.problems.report("/tf_static: bad", f"/tf_static: cycle {' <- '.join([*chain, parent])}; "
                                          "that /tf_static message is not used")

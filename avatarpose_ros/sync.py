@@ -14,7 +14,6 @@ depend on how the messages arrived. The rules, as message_filters implements the
 """
 from __future__ import annotations
 
-import itertools
 import logging
 import threading
 import time
@@ -34,6 +33,35 @@ class SyncStats:
     evicted: int = 0  # pushed out of a full queue before being matched
     headerless_dropped: int = 0
     evicted_per_input: dict[str, int] = field(default_factory=dict)
+
+
+def first_combination(candidates: Sequence[Sequence[int]], stamp: int, slop_ns: int) -> list[int] | None:
+    """The first combination in `itertools.product(*candidates)` order whose stamps, with `stamp`, span
+    less than `slop_ns` (strict, as message_filters: slop 0 never matches), or None.
+
+    Depth first, entering a branch only while some completion of it still fits, so the answer is the
+    product's first fit without trying the product: many candidates within the slop on many inputs (a
+    burst of stamps) cost polynomial time, not an exponential number of combinations.
+    """
+    def completable(i: int, lo: int, hi: int) -> bool:
+        # the final set's earliest stamp is `lo` or a remaining candidate's; try each as the window start
+        starts = [lo] + [d for c in candidates[i:] for d in c if hi - slop_ns < d < lo]
+        return any(all(any(start <= d < start + slop_ns for d in c) for c in candidates[i:]) for start in starts)
+
+    chosen: list[int] = []
+    lo = hi = stamp
+    if not completable(0, lo, hi):
+        return None
+    for i, options in enumerate(candidates):
+        for d in options:  # the first option that keeps the set completable leads to the product's first fit
+            nlo, nhi = min(lo, d), max(hi, d)
+            if nhi - nlo < slop_ns and completable(i + 1, nlo, nhi):
+                chosen.append(d)
+                lo, hi = nlo, nhi
+                break
+        else:  # unreachable: the branch was completable
+            return None
+    return chosen
 
 
 class ApproximateTimeSynchronizer:
@@ -117,17 +145,14 @@ class ApproximateTimeSynchronizer:
             if not near:
                 return None
             candidates.append(sorted(near, key=lambda s: abs(s - stamp)))
-        for combo in itertools.product(*candidates):
-            stamps = list(combo)
-            stamps.insert(slot, stamp)
-            if max(stamps) - min(stamps) >= self.slop_ns:  # strict, as message_filters (slop 0 never matches)
-                continue
-            if any(s not in q for s, q in zip(stamps, self._queues)):
-                continue
-            members = {name: q.pop(s) for name, q, s in zip(self.inputs, self._queues, stamps)}
-            self.stats.matched_sets += 1
-            return stamp, members
-        return None
+        combo = first_combination(candidates, stamp, self.slop_ns)
+        if combo is None:
+            return None
+        stamps = list(combo)
+        stamps.insert(slot, stamp)
+        members = {name: q.pop(s) for name, q, s in zip(self.inputs, self._queues, stamps)}
+        self.stats.matched_sets += 1
+        return stamp, members
 
     def pending(self) -> dict[str, int]:
         """Messages queued per input, waiting for partners."""

@@ -106,6 +106,11 @@ class StaticTransforms:
                     raise RosMsgError(f"/tf_static: frame {child!r} has two parents, {known[0]!r} and {parent!r}")
                 self._parent[child] = (parent, transform_matrix(ts.transform))
 
+    @property
+    def links(self) -> dict[str, tuple[str, np.ndarray]]:
+        """child frame -> (parent frame, (4, 4) child -> parent), as resolved (a copy)."""
+        return dict(self._parent)
+
     def world_T(self, frame: str) -> np.ndarray:
         """(4, 4) frame -> world_frame, composing the chain world -> ... -> frame.
 
