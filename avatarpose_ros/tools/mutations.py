@@ -2,7 +2,8 @@
 
 Two families, by where the bad message can land:
 - stray messages (`STRAY`): sent after the frame they were made from is complete, with that frame's stamp
-  or an older one (duplicates, out of order), an invalid stamp, or one far ahead. They reach decoding, the
+  or an older one (duplicates, out of order, bursts just before an old stamp), an invalid stamp, or one
+  far ahead. They reach decoding, the
   intake's checks and the synchroniser, never a new frame.
 - frame mutations (`FRAME`): one message of a complete extra frame (stamped between the good frames) is
   replaced, so the set is assembled and the assembler's checks run on it (declared sizes, encodings,
@@ -98,6 +99,13 @@ def duplicate(rng, wire, ctx) -> bytes:
 def out_of_order(rng, wire, ctx) -> bytes:
     older = ctx.good_stamps[: max(1, ctx.frame_index)]
     return set_stamp(wire.raw, int(older[int(rng.integers(0, len(older)))]))
+
+
+def stamp_burst(rng, wire, ctx) -> bytes:
+    """Just before an older frame's stamp, within the slop of it (many of these on many topics are what
+    made the synchroniser's combination search exponential)."""
+    older = ctx.good_stamps[: max(1, ctx.frame_index)]
+    return set_stamp(wire.raw, int(older[int(rng.integers(0, len(older)))]) - int(rng.integers(0, 9_000_000)))
 
 
 def bad_stamp(rng, wire, ctx) -> bytes:
@@ -272,6 +280,7 @@ STRAY = [
     Mutation("not_cdr", ANY, not_cdr, ("undecodable",)),
     Mutation("duplicate", STAMPED, duplicate, ()),
     Mutation("out_of_order", STAMPED, out_of_order, ()),
+    Mutation("stamp_burst", STAMPED, stamp_burst, ()),
     Mutation("bad_stamp", (IMAGE, KEYPOINTS), bad_stamp, ("bad stamp",)),
     Mutation("far_future", (IMAGE, KEYPOINTS), far_future, ("stamp jump",)),
     Mutation("nonfinite_camera_info", (INFO,), nonfinite_camera_info, ("bad",)),

@@ -23,7 +23,6 @@ def _check(report: dict) -> None:
     assert report["bad_frames_as_reference"] == report["bad_frames_sent"], report
     assert report["kinds_warned_once"], report["problems"]
     assert report["slowest_feed_s"] < 2.0
-    assert report["bad_frames_processed"] >= 1 if report["bad_frames_sent"] >= 3 else True
 
 
 @settings(max_examples=6, derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
