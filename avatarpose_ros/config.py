@@ -33,8 +33,10 @@ class RefinerConfig:
         offline: process a whole bag as one sequence (one window of every frame).
         slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
-        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on; also
-            how far one camera's stamp may leap ahead of the others before it is refused (intake.py).
+        camera_timeout: seconds (of stamps) after which a silent camera is dropped and the rest go on.
+        max_stamp_jump: seconds a stamp may lie ahead of the newest accepted one; beyond, it is refused
+            (counted) unless every camera goes there (intake.py). Above what a transport reorders (the DDS
+            reader takes up to 64 samples a topic at once: ~2 s at 30 fps).
         max_people: detections kept per camera image (the highest scoring); more are counted and warned.
         stage: "init" (initialisation) or "full" (initialisation, then avatar-guided refinement).
         preset: name of the init stage's preset ("default", "joints").
@@ -70,6 +72,7 @@ class RefinerConfig:
     work_queue: int = 4
     camera_timeout: float = 0.5
     max_people: int = 20
+    max_stamp_jump: float = 10.0
     stage: str = "init"
     preset: str = "default"
     refine_preset: str = "cpu_fast"
@@ -99,6 +102,8 @@ class RefinerConfig:
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.avatar_timeout <= 0:
             raise RefinerError(f"avatar_timeout must be > 0 seconds, got {self.avatar_timeout}")
+        if self.max_stamp_jump <= 0:
+            raise RefinerError(f"max_stamp_jump must be > 0 seconds, got {self.max_stamp_jump}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
         check_device(self.device)

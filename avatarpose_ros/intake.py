@@ -54,7 +54,7 @@ class Intake:
         max_jump: seconds a stamp may lie ahead of the newest accepted one.
     """
 
-    def __init__(self, problems: ProblemLog, world_frame: str = "world", max_jump: float = 0.5):
+    def __init__(self, problems: ProblemLog, world_frame: str = "world", max_jump: float = 10.0):
         self.problems = problems
         self.world_frame = world_frame
         self.max_jump_ns = int(max_jump * 1e9)

@@ -94,7 +94,7 @@ class RefinerPipeline:
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
         self.problems = ProblemLog()  # bad input by kind, from arrival (intake) and assembly
-        self.intake = Intake(self.problems, config.world_frame, max_jump=config.camera_timeout)
+        self.intake = Intake(self.problems, config.world_frame, max_jump=config.max_stamp_jump)
         self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic,
                                         problems=self.problems, max_people=config.max_people)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
@@ -177,6 +177,8 @@ class RefinerPipeline:
         if camera is None and topic != self.config.people_in_topic:
             log.debug("ignoring a message on %s (not an input)", topic)
             return
+        if camera is not None and camera not in self._active:
+            return
         voters = self._active + ([self.config.people_in_topic] if self.config.people_in_topic else [])
         stamp = self.intake.stamp(topic, getattr(msg, "header", None), camera or topic, self._latest, voters)
         if stamp is None:
@@ -184,8 +186,6 @@ class RefinerPipeline:
         for voter, seen in self.intake.followed.items():  # the whole rig jumped: none of it is silent
             self._camera_last[voter] = max(seen, self._camera_last.get(voter, -1))
         if camera is not None:
-            if camera not in self._active:
-                return
             self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
         self._recent[topic].append((stamp, msg))
         self._first_stamp = stamp if self._first_stamp is None else self._first_stamp

@@ -38,6 +38,9 @@ avatarpose_refiner:
     camera_timeout: 0.5
     # Detections kept per camera image (the highest scoring); more are counted and warned about once.
     max_people: 20
+    # A stamp this many seconds ahead of the newest accepted one is refused (counted) unless every camera
+    # goes there: one wild stamp cannot make the others look silent. Keep it above the transport's reordering.
+    max_stamp_jump: 10.0
     # init: initialisation (association, triangulation, tracking, SMPL fit).
     # full: init, then avatar-guided refinement (personal avatars rendered against images and masks).
     stage: init

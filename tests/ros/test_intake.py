@@ -32,7 +32,7 @@ def test_one_camera_leaping_ahead_is_refused_and_the_others_go_on(capture):
         stream += frame
         if i == 2:
             kp = next(w for w in frame if w.topic == "/cam0/keypoints")
-            stream.append(_shifted([kp], 10 * SECOND)[0])
+            stream.append(_shifted([kp], 60 * SECOND)[0])
     pipeline, _, _ = run_stream(stream, capture.cameras)
     assert pipeline.problems.counts == {"/cam0/keypoints: stamp jump": 1}
     assert pipeline.stats.stopped_cameras == {} and pipeline.active_cameras == capture.cameras
@@ -41,7 +41,7 @@ def test_one_camera_leaping_ahead_is_refused_and_the_others_go_on(capture):
 
 
 def test_a_whole_rig_jumping_ahead_is_followed_with_every_camera(capture):
-    jump = 5 * SECOND
+    jump = 30 * SECOND
     stream = list(capture.tf) + [w for f in capture.frames[:3] for w in f]
     stream += [w for f in capture.frames[3:] for w in _shifted(f, jump)]
     pipeline, _, _ = run_stream(stream, capture.cameras)
