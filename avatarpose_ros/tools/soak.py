@@ -58,6 +58,7 @@ class _Outputs:
         self.window_latency_ms: list[float] = []
         self.dropped_windows = 0
         self.bad_input = 0
+        self.active_cameras = ""
         self._lock = threading.Lock()
 
     def on_people(self, topic: str, msg) -> None:
@@ -74,6 +75,7 @@ class _Outputs:
                     self.window_latency_ms.append(float(values["latency_ms"]))
                 self.dropped_windows = max(self.dropped_windows, int(values.get("dropped_windows", 0)))
                 self.bad_input = max(self.bad_input, int(values.get("bad_input", 0)))
+                self.active_cameras = values.get("active_cameras", self.active_cameras)
 
 
 def soak(minutes: float, *, domain: int = 77, fps: float = 30.0, window: int = 16, bag: Path = SAMPLE_BAG,
@@ -163,7 +165,7 @@ def soak(minutes: float, *, domain: int = 77, fps: float = 30.0, window: int = 1
     report = {
         "minutes": minutes, "fps": fps, "cameras": len(cameras), "window": window, "preset": "joints",
         "frames_in": frames_in, "frames_out": frames_out, "windows_dropped": outputs.dropped_windows,
-        "frames_lost_uncounted": lost, "bad_input": outputs.bad_input, "published_fps": round(frames_in / publish_s, 2),
+        "frames_lost_uncounted": lost, "bad_input": outputs.bad_input, "active_cameras_at_end": outputs.active_cameras, "published_fps": round(frames_in / publish_s, 2),
         "latency_ms": e2e, "window_latency_ms": per_window,
         "rss_mb": {"first_output": rss[0][1] if rss else None, "start": start_mb, "end": end_mb, "growth": growth,
                    "max": max(v for _, v in rss) if rss else None, "warmup_s": warmup, "samples": len(rss)},
