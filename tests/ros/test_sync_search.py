@@ -5,9 +5,12 @@ from __future__ import annotations
 import itertools
 import time
 
-from hypothesis import given, settings, strategies as st
+import pytest
 
-from avatarpose_ros.sync import ApproximateTimeSynchronizer, first_combination
+pytest.importorskip("hypothesis")
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from avatarpose_ros.sync import ApproximateTimeSynchronizer, first_combination  # noqa: E402
 
 
 def _product_first(candidates, stamp, slop):
