@@ -43,6 +43,10 @@ class RefinerConfig:
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
         camera_timeout: live, seconds (of stamps) after which a silent camera is dropped and the rest go on
             (taken back in when it sends again).
+        max_stamp_jump: seconds a stamp may lie ahead of the newest accepted one; beyond, it is refused
+            (counted) unless every camera goes there (intake.py). Above what a transport reorders (the DDS
+            reader takes up to 64 samples a topic at once: ~2 s at 30 fps).
+        max_people: detections kept per camera image (the highest scoring); more are counted and warned.
         stage: "init" (initialisation) or "full" (initialisation, then avatar-guided refinement).
         preset: name of the init stage's preset ("default", "joints").
         refine_preset: the refinement's preset ("cpu_fast": 2 CPU cores; "gpu_quality": one GPU).
@@ -84,6 +88,8 @@ class RefinerConfig:
     queue_size: int = 30
     work_queue: int = 4
     camera_timeout: float = 0.5
+    max_people: int = 20
+    max_stamp_jump: float = 10.0
     stage: str = "init"
     preset: str = "default"
     refine_preset: str = "cpu_fast"
@@ -108,8 +114,9 @@ class RefinerConfig:
                                f"stride {self.stride}")
         if self.slop <= 0:
             raise RefinerError(f"slop must be > 0 seconds (message_filters never matches at 0), got {self.slop}")
-        if self.queue_size < 1 or self.work_queue < 1:
-            raise RefinerError(f"queue_size and work_queue must be >= 1, got {self.queue_size}, {self.work_queue}")
+        if self.queue_size < 1 or self.work_queue < 1 or self.max_people < 1:
+            raise RefinerError(f"queue_size, work_queue and max_people must be >= 1, got {self.queue_size}, "
+                               f"{self.work_queue}, {self.max_people}")
         if self.keypoints_source not in KEYPOINTS_SOURCES:
             raise RefinerError(f"keypoints_source must be one of {', '.join(KEYPOINTS_SOURCES)}, "
                                f"got {self.keypoints_source!r}")
@@ -119,6 +126,8 @@ class RefinerConfig:
             raise RefinerError(f"sensor_qos must be sensor_data or reliable, got {self.sensor_qos!r}")
         if self.avatar_timeout <= 0:
             raise RefinerError(f"avatar_timeout must be > 0 seconds, got {self.avatar_timeout}")
+        if self.max_stamp_jump <= 0:
+            raise RefinerError(f"max_stamp_jump must be > 0 seconds, got {self.max_stamp_jump}")
         if self.camera_timeout <= 0:
             raise RefinerError(f"camera_timeout must be > 0 seconds, got {self.camera_timeout}")
         if not 0 <= self.output_spread <= 1000:

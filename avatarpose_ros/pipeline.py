@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from avatarpose_core.people import PeopleFrame
-from avatarpose_core.rosmsg import stamp_ns as header_stamp
 
 from .calibration_gate import CalibrationGate, CalibrationWait
 from .config import RefinerConfig
@@ -38,6 +37,7 @@ from .errors import RefinerError
 from .hri_inputs import IDS_LIST_TYPE, SKELETON_2D_TYPE, HriBodies, HriCollector
 from .inputs import (CAMERA_INFO_TYPE, KEYPOINTS_TYPE, PEOPLE_TYPE, TF_TYPE, Calibration, CameraStreams,
                      FrameAssembler, camera_streams)
+from .intake import Intake, ProblemLog
 from .outputs import OutputPublisher, Sink
 from .stages import build_stages
 from .sync import ApproximateTimeSynchronizer
@@ -110,13 +110,16 @@ class RefinerPipeline:
         self.stages = build_stages(config)  # an unavailable stage fails here, before any input is read
         self.calibration = (Calibration.from_folder(config.calibration, config.world_frame) if config.calibration
                             else Calibration(world_frame=config.world_frame))
+        self.problems = ProblemLog()  # bad input by kind, from arrival (intake) and assembly
+        self.intake = Intake(self.problems, config.world_frame, max_jump=config.max_stamp_jump)
         #: ROS4HRI body detectors' messages gathered per camera image (keypoints_source "hri"), else None
         self.hri = (HriCollector({c: st.keypoints for c, st in self.streams.items() if st.keypoints},
                                  on_new_body=self._new_body) if config.keypoints_source == "hri" else None)
         #: live transports set this to subscribe to an input topic found at run time: (topic, msgtype) -> None
         self.on_new_input = None
         self.gate = CalibrationGate(self.calibration, report_every=config.window)
-        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic, hri=self.hri)
+        self.assembler = FrameAssembler(self.streams, self.calibration, config.people_in_topic, hri=self.hri,
+                                        problems=self.problems, max_people=config.max_people)
         self.outputs = OutputPublisher(config, sink, typestore=typestore)
         self.windower = Windower(config.window, config.stride, config.offline)
         self.worker = Worker(self._process, config.work_queue, threaded=threaded)
@@ -194,13 +197,23 @@ class RefinerPipeline:
         return list(self._active)
 
     # -- input ---------------------------------------------------------------------------------------
+    def feed_cdr(self, topic: str, msgtype: str, raw, typestore=None) -> None:
+        """Hand over one message as the CDR bytes a transport received: decoded (with `typestore`, default
+        ours), then fed; bytes that do not decode are counted per topic and skipped."""
+        msg = self.intake.decode(topic, msgtype, raw, typestore)
+        if msg is not None:
+            self.feed(topic, msg)
+
     def feed(self, topic: str, msg) -> None:
-        """Hand over one message (any thread, cheap): calibration is stored, streams are synchronised."""
+        """Hand over one message (one thread at a time, cheap): calibration is stored, streams are
+        synchronised; what cannot be used is counted and skipped (intake.py)."""
         if topic == "/tf_static":
-            self.calibration.add_tf_static(msg)
+            if self.intake.tf_static(msg, self.calibration.tf_static):
+                self.calibration.add_tf_static(msg)
             return
         if topic in self._info_camera:
-            self.calibration.add_camera_info(self._info_camera[topic], msg)
+            if self.intake.camera_info(self._info_camera[topic], topic, msg, self.calibration.tf_static):
+                self.calibration.add_camera_info(self._info_camera[topic], msg)
             return
         if self.hri is not None and not isinstance(msg, HriBodies) and self.hri.handles(topic):
             for tracked_topic, bodies in self.hri.feed(topic, msg):  # an image's bodies, once all are in
@@ -210,7 +223,12 @@ class RefinerPipeline:
         if camera is None and topic != self.config.people_in_topic:
             log.debug("ignoring a message on %s (not an input)", topic)
             return
-        stamp = header_stamp(msg.header)
+        voters = self._active + ([self.config.people_in_topic] if self.config.people_in_topic else [])
+        stamp = self.intake.stamp(topic, getattr(msg, "header", None), camera or topic, self._latest, voters)
+        if stamp is None:
+            return
+        for voter, seen in self.intake.followed.items():  # the whole rig jumped: none of it is silent
+            self._camera_last[voter] = max(seen, self._camera_last.get(voter, -1))
         if camera is not None:
             self._camera_last[camera] = max(stamp, self._camera_last.get(camera, -1))
             if camera not in self._active and self._timeline is None:  # stopped: kept aside until re-admitted
@@ -415,4 +433,5 @@ class RefinerPipeline:
         level, message, values = window_status(self.config.cameras, window, frames, timing, self.stats,
                                                 dict(self.assembler.problems), dict(self.gate.since),
                                                 self.worker.dropped, self._sync.stats.evicted)
+        values["bad_input"] = self.problems.total()
         self.outputs.publish_diagnostics(frames[-1].stamp_ns, level, message, values)
