@@ -340,30 +340,18 @@ class BagReader:
             connections = [c for t in wanted for c in available[t].connections]
         if not connections:
             return
-        stream = reader.messages(connections=connections, start=start_ns, stop=stop_ns)
         expected = ({t: available[t].msgcount for t in {c.topic for c in connections}}
                     if start_ns is None and stop_ns is None else {})
         seen, undecodable = Counter(), Counter()
-        deserialize, last, at_last = reader.deserialize, -1, set()  # time order: what was given at `last`
+        stream = self._raw_stream(connections, start_ns, stop_ns)
         while True:
             try:
-                connection, stamp, raw = next(stream)
+                connection, stamp, raw, deserialize = next(stream)
             except StopIteration:
+                break
+            except BagError:
                 self._note_pass(expected, seen, undecodable)
-                return
-            except Exception as exc:
-                resumed = None if isinstance(reader, SalvageSource) or len(self._files) != 1 else \
-                    resume_after(self._files[0], {c.topic for c in connections}, last, at_last, start_ns, stop_ns)
-                if resumed is None:
-                    self._note_pass(expected, seen, undecodable)
-                    raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
-                reader, stream = resumed
-                deserialize = reader.deserialize
-                log.warning("bag %s: %s; reading on past the damaged chunk", self.path, exc)
-                continue
-            if stamp != last:
-                last, at_last = stamp, set()
-            at_last.add((connection.topic, stamp))
+                raise
             seen[connection.topic] += 1
             try:
                 msg = deserialize(raw, connection.msgtype)
@@ -377,6 +365,36 @@ class BagReader:
                 log.warning("%s (skipped)", error)
                 continue
             yield BagMessage(connection.topic, connection.msgtype, stamp, msg)
+        self._note_pass(expected, seen, undecodable)
+
+    def _raw_stream(self, connections, start_ns: int | None = None, stop_ns: int | None = None):
+        """(connection, log stamp, CDR bytes, deserialise) in time order. Where rosbags stops inside an MCAP
+        file (a chunk that does not decompress), the stream reader goes on past that chunk.
+
+        Raises:
+            BagError: storage past the last good message is unreadable.
+        """
+        reader = self._require_open()
+        stream = reader.messages(connections=connections, start=start_ns, stop=stop_ns)
+        deserialize, last, at_last = reader.deserialize, -1, set()  # time order: what was given at `last`
+        while True:
+            try:
+                connection, stamp, raw = next(stream)
+            except StopIteration:
+                return
+            except Exception as exc:
+                resumed = None if isinstance(reader, SalvageSource) or len(self._files) != 1 else \
+                    resume_after(self._files[0], {c.topic for c in connections}, last, at_last, start_ns, stop_ns)
+                if resumed is None:
+                    raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
+                reader, stream = resumed
+                deserialize = reader.deserialize
+                log.warning("bag %s: %s; reading on past the damaged chunk", self.path, exc)
+                continue
+            if stamp != last:
+                last, at_last = stamp, set()
+            at_last.add((connection.topic, stamp))
+            yield connection, stamp, raw, deserialize
 
     def _note_pass(self, expected: dict[str, int], seen: Counter, undecodable: Counter) -> None:
         before = self.losses.total
@@ -400,15 +418,8 @@ class BagReader:
         connections = [c for t in wanted for c in available[t].connections]
         if not connections:
             return
-        stream = reader.messages(connections=connections)
-        while True:
-            try:
-                connection, stamp, raw = next(stream)
-            except StopIteration:
-                return
-            except Exception as exc:
-                raise BagError(f"bag {self.path}: cannot read past the last good message: {exc}") from exc
-            yield connection.topic, _header_stamp(raw, lambda: reader.deserialize(raw, connection.msgtype),
+        for connection, stamp, raw, deserialize in self._raw_stream(connections):
+            yield connection.topic, _header_stamp(raw, lambda: deserialize(raw, connection.msgtype),
                                                   f"bag {self.path}: topic {connection.topic} at {stamp} ns")
 
     def _require_open(self) -> AnyReader | SalvageSource:

@@ -72,7 +72,7 @@ def test_a_corrupt_chunk_in_a_complete_bag_exits_3(sample_bag, tmp_path, capsys)
     assert values["exit_status"] == "3" and any("unreadable" in v for k, v in values.items() if k.startswith("lost "))
 
 
-def test_a_compressed_chunk_that_does_not_decompress_loses_only_its_frames(sample_bag, tmp_path, capsys):
+def test_a_compressed_chunk_that_does_not_decompress_loses_only_its_messages(sample_bag, tmp_path, capsys):
     bad, mcap = copy_of(sample_bag, tmp_path)
     rechunk_zstd(mcap)
     with mcap.open("rb") as fh:
@@ -83,7 +83,8 @@ def test_a_compressed_chunk_that_does_not_decompress_loses_only_its_frames(sampl
     status, out, _ = refiner(bad, tmp_path / "out", capsys)
     assert status == ExitStatus.SALVAGED and "messages unreadable (damaged storage)" in out
     with BagReader(tmp_path / "out") as result:
-        assert 12 <= result.topics["/avatarpose/people"].count < 16  # one chunk holds about 1.5 frames
+        # the chunk held about 1.5 frames' messages: those frames go out over the cameras that survived
+        assert result.topics["/avatarpose/people"].count == 16
 
 
 def test_dropped_messages_exit_3(sample_bag, tmp_path, capsys):
