@@ -40,6 +40,7 @@ setup(
         "pyyaml>=6",
         "tqdm>=4.60",
         "numba>=0.61",
+        "motmetrics>=1.4",
     ],
     extras_require={
         "dds": ["cyclonedds==11.0.1"],

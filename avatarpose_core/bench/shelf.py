@@ -18,8 +18,13 @@ not in this run": 5.59 s for the whole process (the median of 4 runs alternating
 issue 12's review), and 301 frames in 4.9 s (../shared/data/README.md, which does not say what that
 time includes, so no per-frame ratio is formed with it).
 
-    python -m avatarpose_core.bench.shelf [--data DIR] [--head-rule ears|nose] [--out FILE.npz] [--smpl-fit]
-                                          [--repeats N] [--processes N]
+    python -m avatarpose_core.bench.shelf [--data DIR] [--frames A:B] [--head-rule ears|nose] [--out FILE.npz]
+                                          [--smpl-fit] [--repeats N] [--processes N]
+
+Scores, for ours and 4D Association alike: PCP, IDF1 / ID switches / MOTA (`identity_metrics`, a prediction
+matches a ground-truth actor within 500 mm mean joint distance) and the number of track ids, on the whole
+run and separately on frames 300-450 (where parameters are chosen) and 451-600 (held out), all in the JSON
+under "ranges". `--frames A:B` (inclusive Shelf frame numbers) runs the pipeline on those frames only.
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
 A prediction's joints are NaN where that joint was not triangulated (a partly seen person): a scorer must
@@ -47,6 +52,7 @@ from avatarpose_core.init.openpose import AssemblyConfig, DetectionFrame, assemb
 from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean_tracks, collect_tracks
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
+from avatarpose_core.identity_metrics import frames_from_actors, frames_from_stacked, identity_scores
 from avatarpose_core.metrics import group_by_frame, shelf_pcp
 from avatarpose_core.shared_data import SHARED_DATA
 
@@ -60,6 +66,33 @@ PEER_AVERAGE_PCP = 97.92   # the peer's published average under this protocol: c
 PEER_LABEL = "measured once on this machine type, not in this run"
 PEER_WHOLE_PROCESS_S = 5.59  # evaluate_shelf as a process: start-up, parsing, 301 frames, output (issue 12)
 PEER_FRAMES_S = 4.9          # "301 frames in 4.9 s" (../shared/data/README.md): what it includes is not recorded
+#: Parameters are chosen on the first range only; the second is held out (issue 10).
+TUNING_FRAMES = (300, 450)
+HELD_OUT_FRAMES = (451, 600)
+IDENTITY_THRESHOLD_MM = 500.0
+
+
+def parse_frames(text: str) -> tuple[int, int]:
+    """"A:B" -> (A, B), inclusive Shelf frame numbers."""
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames {text!r}: expected A:B, e.g. 300:450") from None
+    if b < a:
+        raise argparse.ArgumentTypeError(f"--frames {text!r}: B must not be before A")
+    return a, b
+
+
+def score_range(joints: np.ndarray, frame: np.ndarray, track: np.ndarray, gt: np.ndarray, gt_frames: np.ndarray,
+                first: int, last: int) -> dict:
+    """PCP, identity scores and track count of stacked predictions on Shelf frames first..last (inclusive)."""
+    keep = (gt_frames >= first) & (gt_frames <= last)
+    frames, g = gt_frames[keep], gt[:, keep]
+    inside = (frame >= first) & (frame <= last)
+    j, f, t = joints[inside], frame[inside], track[inside]
+    pcp = shelf_pcp(group_by_frame(j, f, frames), g)
+    ids = identity_scores(frames_from_actors(g), frames_from_stacked(j, f, t, frames), IDENTITY_THRESHOLD_MM)
+    return {"frames": [int(first), int(last)], **pcp.as_dict(), **ids.as_dict()}
 
 
 def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
@@ -72,15 +105,16 @@ def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
                  tracker_config: TrackerConfig = TrackerConfig(),
                  temporal: TemporalConfig = TemporalConfig(),
                  assembly: AssemblyConfig = AssemblyConfig(),
-                 use_candidates: bool = True) -> tuple[TrackedSequence, float, float]:
-    """Assemble, associate, triangulate, track and clean; returns the tracks, wall and CPU seconds."""
+                 use_candidates: bool = True, frames: range | None = None) -> tuple[TrackedSequence, float, float]:
+    """Assemble, associate, triangulate, track and clean `frames` (indices into the detections, default all);
+    returns the tracks over all frames of the detections (absent outside `frames`), wall and CPU seconds."""
     start, cpu_start = time.perf_counter(), time.process_time()
     tracker = MultiPersonTracker(geometry, 25, tracker_config)
-    estimates = []
-    for f in range(len(detections[0])):
+    estimates: list = [[] for _ in range(len(detections[0]))]
+    for f in (frames if frames is not None else range(len(detections[0]))):
         views = [people_arrays(view[f], assembly) for view in detections]
         candidates = [view[f].candidates for view in detections] if use_candidates else None
-        estimates.append(tracker.step(f, views, candidates))
+        estimates[f] = tracker.step(f, views, candidates)
     seq = clean_tracks(collect_tracks(estimates, 25), temporal, "body25")
     return seq, time.perf_counter() - start, time.process_time() - cpu_start
 
@@ -152,6 +186,8 @@ def whole_processes(n: int, argv: list[str]) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--frames", type=parse_frames, default=None, metavar="A:B",
+                        help="run on Shelf frames A..B only (inclusive; default all, 300:600)")
     parser.add_argument("--head-rule", choices=HEAD_RULES, default="ears")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--smpl-fit", action="store_true", help="also score SMPL fitted to the tracks")
@@ -172,8 +208,13 @@ def main(argv: list[str] | None = None) -> dict:
                                   cameras[n].width, cameras[n].height) for n in names]
     parse_s = time.perf_counter() - t0
     geometry = ViewGeometry.from_cameras([cameras[n] for n in names])
-    num_frames = len(detections[0])
-    runs = [run_pipeline(detections, geometry) for _ in range(max(1, args.repeats))]
+    first, last = args.frames or (FIRST_FRAME, FIRST_FRAME + len(detections[0]) - 1)
+    if first < FIRST_FRAME or last >= FIRST_FRAME + len(detections[0]):
+        raise SystemExit(f"--frames {first}:{last}: the detections hold Shelf frames {FIRST_FRAME}:"
+                         f"{FIRST_FRAME + len(detections[0]) - 1}")
+    run_frames = range(first - FIRST_FRAME, last - FIRST_FRAME + 1)
+    num_frames = len(run_frames)
+    runs = [run_pipeline(detections, geometry, frames=run_frames) for _ in range(max(1, args.repeats))]
     seq = runs[0][0]
     fps = [num_frames / wall for _, wall, _ in runs]
     cpu_fps = [num_frames / cpu for _, _, cpu in runs]
@@ -181,14 +222,28 @@ def main(argv: list[str] | None = None) -> dict:
     joints, frame, track = shelf_predictions(seq, args.head_rule)
     gt_file = np.load(args.data / "shelf_gt_frames300_600_mm.npz")
     gt, frames = gt_file["gt"], gt_file["frames"]
-    ours = shelf_pcp(group_by_frame(joints, frame, frames), gt)
+    run_gt = (frames >= first) & (frames <= last)
+    ours = shelf_pcp(group_by_frame(joints, frame, frames[run_gt]), gt[:, run_gt])
     peer = np.load(args.data / "pred_4DA_shelf14_mm.npz")
     theirs = shelf_pcp(group_by_frame(peer["joints"], peer["frame"], frames), gt)
+    ranges = {}
+    for lo, hi in (TUNING_FRAMES, HELD_OUT_FRAMES, (first, last)):
+        lo, hi = max(lo, first), min(hi, last)
+        if lo <= hi and f"{lo}:{hi}" not in ranges:
+            ranges[f"{lo}:{hi}"] = {
+                "ours": score_range(joints, frame, track, gt, frames, lo, hi),
+                "peer_4da": score_range(peer["joints"], peer["frame"], peer["track"], gt, frames, lo, hi)}
     score_s = time.perf_counter() - t0
-    log.info("Shelf, %d frames, %d views, head rule %r", num_frames, len(names), args.head_rule)
+    log.info("Shelf, %d frames (%d:%d), %d views, head rule %r", num_frames, first, last, len(names),
+             args.head_rule)
     for label, r in (("ours", ours), ("4DA peer", theirs)):
         log.info("%-9s PCP actors 1-3 %s  average %.2f  recall %.3f  MPJPE %.1f mm", label,
                  " / ".join(f"{v:.2f}" for v in r.per_actor[:3]), r.average, r.recall, r.mpjpe)
+    for key, both in ranges.items():
+        for label in ("ours", "peer_4da"):
+            r = both[label]
+            log.info("frames %-8s %-8s PCP %.2f  IDF1 %.2f  ID switches %d  MOTA %.2f  tracks %d", key, label,
+                     r["pcp_average"], r["idf1"], r["id_switches"], r["mota"], r["tracks"])
     per_frame, per_frame_cpu = spread(fps, 1), spread(cpu_fps, 1)
     log.info("per frame (parsing excluded): %.1f frames/s wall (min %.1f, max %.1f over %d runs), %.1f frames/s of "
              "CPU time; parsing %.2f s, scoring both outputs %.2f s", per_frame["median"], per_frame["min"],
@@ -204,14 +259,15 @@ def main(argv: list[str] | None = None) -> dict:
         fitted = smpl_fitted(seq)
         fit_s = time.perf_counter() - t0
         j, f, _ = shelf_predictions(fitted, args.head_rule)
-        smpl = shelf_pcp(group_by_frame(j, f, frames), gt)
+        smpl = shelf_pcp(group_by_frame(j, f, frames[run_gt]), gt[:, run_gt])
         log.info("SMPL fit  PCP actors 1-3 %s  average %.2f  MPJPE %.1f mm  (%.1f s)",
                  " / ".join(f"{v:.2f}" for v in smpl.per_actor[:3]), smpl.average, smpl.mpjpe, fit_s)
     if args.out is not None:
         write_npz(args.out, joints=joints, frame=frame, track=track)
         log.info("wrote %s (%d predictions, %d tracks)", args.out, len(joints), len(np.unique(track)))
-    result = {"benchmark": "shelf", "frames": num_frames, "head_rule": args.head_rule,
-              "ours": ours.as_dict(), "peer_4da": theirs.as_dict(),
+    result = {"benchmark": "shelf", "frames": num_frames, "frame_range": [first, last], "head_rule": args.head_rule,
+              "ours": ours.as_dict(), "peer_4da": theirs.as_dict(), "ranges": ranges,
+              "identity_match": f"mean joint distance < {IDENTITY_THRESHOLD_MM:.0f} mm (motmetrics)",
               "scorer_check": {"peer_average": round(theirs.average, 2), "expected": PEER_AVERAGE_PCP, "ok": scorer_ok},
               "fps": per_frame["median"], "fps_spread": per_frame,
               "cpu_fps": per_frame_cpu["median"], "parse_s": round(parse_s, 2), "score_s": round(score_s, 2),
