@@ -51,6 +51,7 @@ from avatarpose_core.init.association import ViewGeometry
 from avatarpose_core.init.openpose import AssemblyConfig, DetectionFrame, assemble_people, read_detections
 from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean_tracks, collect_tracks
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
+from avatarpose_core.init.stitching import stitch_tracks
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 from avatarpose_core.identity_metrics import frames_from_actors, frames_from_stacked, identity_scores
 from avatarpose_core.metrics import group_by_frame, shelf_pcp
@@ -115,7 +116,8 @@ def run_pipeline(detections: list[list[DetectionFrame]], geometry: ViewGeometry,
         views = [people_arrays(view[f], assembly) for view in detections]
         candidates = [view[f].candidates for view in detections] if use_candidates else None
         estimates[f] = tracker.step(f, views, candidates)
-    seq = clean_tracks(collect_tracks(estimates, 25), temporal, "body25")
+    seq = stitch_tracks(collect_tracks(estimates, 25, tracker.confirmed_ids), tracker_config.identity)
+    seq = clean_tracks(seq, temporal, "body25")
     return seq, time.perf_counter() - start, time.process_time() - cpu_start
 
 

@@ -7,6 +7,7 @@ import numpy as np
 
 from avatarpose_core.init.association import ViewGeometry
 from avatarpose_core.init.skeletons import LIMB_CHAINS
+from avatarpose_core.init.stitching import stitch_tracks
 from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth
 from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, TrackerConfig
 
@@ -35,9 +36,11 @@ class TrackedSequence:
         return self.track_ids[k], self.joints[k, f]
 
 
-def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int) -> TrackedSequence:
-    """Stack per-frame estimates into per-track arrays (tracks ordered by id)."""
-    ids = sorted({e.track_id for frame in estimates for e in frame})
+def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int,
+                   keep: set[int] | None = None) -> TrackedSequence:
+    """Stack per-frame estimates into per-track arrays (tracks ordered by id), only the ids in `keep` if
+    given (the tracker's `confirmed_ids`: tentative tracks that never became people are left out)."""
+    ids = sorted({e.track_id for frame in estimates for e in frame if keep is None or e.track_id in keep})
     row = {t: k for k, t in enumerate(ids)}
     F = len(estimates)
     joints = np.full((len(ids), F, num_joints, 3), np.nan)
@@ -45,6 +48,8 @@ def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int) -> Tr
     conf = np.zeros((len(ids), F))
     for f, frame in enumerate(estimates):
         for e in frame:
+            if e.track_id not in row:
+                continue
             joints[row[e.track_id], f] = e.joints
             present[row[e.track_id], f] = True
             conf[row[e.track_id], f] = e.confidence
@@ -84,7 +89,9 @@ def reconstruct(geometry: ViewGeometry, frames: list[list[np.ndarray]], num_join
     """Track people through `frames` (per frame, per view (P_v, J, 3) undistorted (u, v, score)).
 
     Returns the tracks, cleaned in time unless `temporal` is None.
+    Only confirmed tracks are kept, and their fragments are stitched over the whole sequence (`stitching`).
     """
     tracker = MultiPersonTracker(geometry, num_joints, tracker_config)
-    seq = collect_tracks([tracker.step(f, views) for f, views in enumerate(frames)], num_joints)
+    estimates = [tracker.step(f, views) for f, views in enumerate(frames)]
+    seq = stitch_tracks(collect_tracks(estimates, num_joints, tracker.confirmed_ids), tracker_config.identity)
     return clean_tracks(seq, temporal, skeleton) if temporal is not None else seq

@@ -4,6 +4,11 @@
 triangulated, claim again from their fresh 3D skeleton, then the remaining detections are clustered into new
 people; a new cluster that lands on an existing person is merged into it rather than starting a track.
 Joints a track cannot triangulate this frame keep its last estimate for up to `hold_frames` frames.
+
+Identity (`stitching.py`): a new track is tentative until the evidence confirms it (`confirmed_ids`; callers
+keep only confirmed tracks, `sequence.collect_tracks(..., keep=...)`), and a confirmed track that is lost is
+remembered for `StitchConfig.online_frames`: a new person appearing where it would be now, with its limb
+lengths, takes its id back instead of a new one.
 """
 from __future__ import annotations
 
@@ -14,6 +19,9 @@ import numpy as np
 
 from avatarpose_core.init.association import (
     AssociationConfig, Cluster, ViewGeometry, claim_by_anchors, cluster_free_people)
+from avatarpose_core.init.stitching import (
+    StitchConfig, bone_lengths, bones_match, gap_distance, median_bones, plausible_bones, roots, stitch_radius,
+    velocity)
 from avatarpose_core.init.triangulation import TriangulationConfig, project, triangulate_robust
 
 log = logging.getLogger(__name__)
@@ -29,6 +37,7 @@ class TrackerConfig:
     min_joints: int = 6              # triangulated joints a person needs to count as seen
     duplicate_distance: float = 0.20 # a new cluster this close (mean joint distance, m) to a track joins it
     max_people: int | None = None    # keep at most this many people per frame (the best supported)
+    identity: StitchConfig = field(default_factory=StitchConfig)   # confirmation and re-finding lost tracks
 
 
 @dataclass
@@ -39,6 +48,24 @@ class Track:
     age: np.ndarray
     last_frame: int
     hits: int = 1
+    confirmed: bool = False
+    max_views: int = 0
+    root_frames: list[int] = field(default_factory=list)      # recent frames and roots (velocity)
+    root_history: list[np.ndarray] = field(default_factory=list)
+    bone_history: list[np.ndarray] = field(default_factory=list)  # recent limb lengths (plausibility)
+
+    def observe(self, frame: int, X: np.ndarray, views: int, keep: int) -> None:
+        """Record one frame's evidence: views, root position, limb lengths (the last `keep` frames)."""
+        self.max_views = max(self.max_views, views)
+        r = roots(X)
+        if np.isfinite(r).all():
+            self.root_frames.append(frame)
+            self.root_history.append(r)
+        self.bone_history.append(bone_lengths(X))
+        del self.root_frames[:-keep], self.root_history[:-keep], self.bone_history[:-4 * keep]
+
+    def bones(self) -> np.ndarray:
+        return median_bones(np.array(self.bone_history)) if self.bone_history else np.zeros(0)
 
     def anchor(self) -> np.ndarray:
         """(J, 3) skeleton used to claim detections in the next frame (held joints included)."""
@@ -64,6 +91,8 @@ class MultiPersonTracker:
         self.num_joints = num_joints
         self.config = config
         self.tracks: list[Track] = []
+        self.lost: list[Track] = []          # confirmed tracks lost for less than identity.online_frames
+        self.confirmed_ids: set[int] = set()
         self._next_id = 0
 
     def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
@@ -174,29 +203,42 @@ class MultiPersonTracker:
                     X[best], support[best] = X[k], support[k]
                 seen[best] = np.isfinite(X[best]).all(-1).sum() >= cfg.min_joints
                 seen[k] = False
+        revived = self._refind(frame, X, support, seen, everyone, n_tracks)
         out: list[PersonEstimate] = []
         survivors: list[Track] = []
         for t, track in enumerate(self.tracks):
             if seen[t]:
-                self._update(track, frame, X[t])
+                self._update(track, frame, X[t], len(everyone[t].members))
             if frame - track.last_frame <= cfg.max_missed:
                 survivors.append(track)
                 if seen[t]:
                     out.append(self._estimate(track, support[t], everyone[t]))
+            elif track.confirmed:
+                self.lost.append(track)
         for k in range(n_tracks, len(everyone)):
-            if seen[k]:
+            if k in revived:
+                track = revived[k]
+                self.lost.remove(track)
+                self._update(track, frame, X[k], len(everyone[k].members))
+                log.debug("frame %d: track %d re-found after %d frames", frame, track.track_id,
+                          frame - track.root_frames[-2] if len(track.root_frames) > 1 else 0)
+            elif seen[k]:
                 track = Track(self._next_id, X[k].copy(), np.where(np.isfinite(X[k]).all(-1), 0, 10 ** 6),
                               frame)
                 self._next_id += 1
-                survivors.append(track)
-                out.append(self._estimate(track, support[k], everyone[k]))
+                self._observe(track, frame, X[k], len(everyone[k].members))
                 log.debug("frame %d: new track %d from views %s", frame, track.track_id, everyone[k].members)
+            else:
+                continue
+            survivors.append(track)
+            out.append(self._estimate(track, support[k], everyone[k]))
         self.tracks = survivors
+        self.lost = [t for t in self.lost if frame - t.last_frame <= cfg.identity.online_frames]
         if cfg.max_people is not None and len(out) > cfg.max_people:
             out = sorted(out, key=lambda e: -e.confidence)[:cfg.max_people]
         return out
 
-    def _update(self, track: Track, frame: int, X: np.ndarray) -> None:
+    def _update(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:
         measured = np.isfinite(X).all(-1)
         gap = frame - track.last_frame
         track.age = np.where(measured, 0, track.age + gap)
@@ -204,6 +246,59 @@ class MultiPersonTracker:
         track.joints = np.where(measured[:, None], X, np.where(held[:, None], track.joints, np.nan))
         track.last_frame = frame
         track.hits += 1
+        self._observe(track, frame, X, views)
+
+    def _observe(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:
+        """Record a frame's evidence and confirm the track once it is enough (`StitchConfig`)."""
+        icfg = self.config.identity
+        track.observe(frame, X, views, icfg.velocity_frames)
+        if not track.confirmed and track.hits >= icfg.min_frames \
+                and track.max_views >= min(icfg.min_views, len(self.geometry.names)) \
+                and plausible_bones(track.bones(), icfg):
+            track.confirmed = True
+            self.confirmed_ids.add(track.track_id)
+
+    def _refind(self, frame: int, X: np.ndarray, support: np.ndarray, seen: np.ndarray, everyone: list[Cluster],
+                n_tracks: int) -> dict[int, Track]:
+        """Give new people the ids of confirmed tracks they continue (where those would be now, same limbs).
+
+        A track still alive but unseen this frame takes the new cluster over (in place, in `everyone`, `X`,
+        `support`, `seen`); a lost one is returned as {cluster index: track} for `step` to revive.
+        """
+        icfg = self.config.identity
+        new = [k for k in range(n_tracks, len(everyone)) if seen[k]]
+        if not new:
+            return {}
+        options = [(t, track) for t, track in enumerate(self.tracks) if track.confirmed and not seen[t]]
+        options += [(-1, track) for track in self.lost]
+        pairs = []
+        for k in new:
+            root_k = roots(X[k])
+            if not np.isfinite(root_k).all():
+                continue
+            bones_k = bone_lengths(X[k])
+            for t, track in options:
+                if not track.root_frames:
+                    continue
+                gap = frame - track.root_frames[-1]
+                v = velocity(np.array(track.root_frames), np.array(track.root_history), icfg)
+                d = gap_distance(track.root_frames[-1], track.root_history[-1], v, frame, root_k, np.zeros(3))
+                if d < stitch_radius(gap, icfg) and bones_match(track.bones(), bones_k, icfg):
+                    pairs.append((d, k, t, track))
+        revived: dict[int, Track] = {}
+        used_k, used_track = set(), set()
+        for d, k, t, track in sorted(pairs, key=lambda p: p[0]):
+            if k in used_k or id(track) in used_track:
+                continue
+            used_k.add(k)
+            used_track.add(id(track))
+            if t >= 0:
+                everyone[t].members = dict(everyone[k].members)
+                X[t], support[t] = X[k], support[k]
+                seen[t], seen[k] = True, False
+            else:
+                revived[k] = track
+        return revived
 
     def _estimate(self, track: Track, support: np.ndarray, cluster: Cluster) -> PersonEstimate:
         measured = np.isfinite(track.joints).all(-1)
