@@ -7,8 +7,11 @@ detections against it (detector_stats), does the same for a synthetic scene rend
 ("real") detector noise, and prints both side by side, JSON on the last line. `--write` stores the real
 figures in synth/data/shelf_detector_stats.json, which the tests compare the synthetic default against.
 
-Shelf's "spurious" candidates are mostly people its ground truth does not annotate (2.6 candidates per
-joint type per view against 1.7 annotated people), so that figure is reported but not fitted.
+Shelf's "spurious" candidates are mostly people its ground truth does not annotate: whole skeletons near
+the annotated people. The clutter model (synth/clutter.py: phantom people, some seen by two views) is
+fitted to their rate per annotated joint, their joint types per view and their scores; their distance to
+the annotated people is reported beside but not held to (Shelf's cameras see a whole room, the synthetic
+ring frames the people closely, so far phantoms leave its images).
 
 Known bias of the comparison: Shelf's hand-annotated hips and shoulders sit elsewhere than OpenPose's
 (and than our body model's regressors), so part of the real "pixel error" is convention, not noise; the
@@ -41,6 +44,9 @@ TOLERANCES = {
     "swap_rate": 0.03,
     "missed_person_rate": 0.08,
     "score_matched_mean": 0.08,
+    "spurious_per_joint": 0.2,
+    "spurious_joint_types": 2.5,
+    "score_spurious_mean": 0.08,
 }
 
 

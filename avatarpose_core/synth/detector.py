@@ -43,6 +43,13 @@ class DetectorNoise:
         miss_person: per person and view: the whole person is not detected.
         min_visible: a person with fewer joints inside the image than this is not detected.
         score_visible, score_occluded, score_outlier: Beta(a, b) of the confidences; None gives 1.
+        clutter_rate: spurious people (`clutter.py`) per real person in a view, on average; 0: none.
+        clutter_offset, clutter_offset_spread: a phantom lies this many person heights from its host
+            (lognormal median and log-spread).
+        clutter_keep: share of a phantom's joints detected in a view and frame.
+        clutter_frames: mean life of a phantom in frames.
+        clutter_ghost_share: share of phantoms seen, consistently, by two views (the rest by one).
+        score_spurious: Beta(a, b) of the phantoms' confidences.
     """
 
     pixel_sigma: float = 0.0
@@ -60,6 +67,13 @@ class DetectorNoise:
     score_visible: tuple[float, float] | None = None
     score_occluded: tuple[float, float] | None = None
     score_outlier: tuple[float, float] | None = None
+    clutter_rate: float = 0.0
+    clutter_offset: float = 0.4
+    clutter_offset_spread: float = 0.5
+    clutter_keep: float = 0.9
+    clutter_frames: float = 10.0
+    clutter_ghost_share: float = 0.0
+    score_spurious: tuple[float, float] | None = None
 
     @staticmethod
     def level(name: str) -> DetectorNoise:
@@ -75,7 +89,7 @@ class DetectorNoise:
         return replace(self, pixel_sigma=self.pixel_sigma * factor, outlier_rate=p(self.outlier_rate),
                        miss_joint=p(self.miss_joint), occluded_drop=p(self.occluded_drop),
                        occluded_snap=p(self.occluded_snap), swap_limb=p(self.swap_limb),
-                       miss_person=p(self.miss_person))
+                       miss_person=p(self.miss_person), clutter_rate=self.clutter_rate * factor)
 
 
 #: Presets. "real" was fitted by `python -m avatarpose_core.synth.calibrate_detector` on the Shelf OpenPose
@@ -85,7 +99,9 @@ LEVELS: dict[str, DetectorNoise] = {
     "real": DetectorNoise(
         pixel_sigma=0.022, wide_share=0.3, wide_factor=2.5, outlier_rate=0.01, outlier_scale=0.3,
         miss_joint=0.02, occluded_drop=0.4, occluded_snap=0.2, swap_limb=0.02, miss_person=0.025,
-        min_visible=4, score_visible=(7.0, 2.0), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5)),
+        min_visible=4, score_visible=(7.0, 2.0), score_occluded=(3.0, 3.5), score_outlier=(2.5, 3.5),
+        clutter_rate=0.85, clutter_offset=1.1, clutter_offset_spread=0.1, clutter_keep=0.9, clutter_frames=10.0,
+        clutter_ghost_share=0.2, score_spurious=(3.4, 1.5)),
 }
 
 

@@ -6,7 +6,9 @@ of the same joint type within `radius` x person height is its match; failing tha
 mirrored type (left <-> right) within the radius counts as a swap; otherwise the joint is missed.
 A person is missed in a view when fewer than `min_found` of its visible joints are matched or swapped
 (their joints are then left out of the joint rates). Candidates near no ground-truth joint of their type
-(or its mirror) are spurious.
+(or its mirror) are spurious; their spatial pattern is summarised by their distance to the nearest
+ground-truth joint of any type (in that person's heights) and by how many joint types a view holds
+spurious candidates of (whole phantom skeletons, or stray joints).
 
 Joints compared: the 12 limb joints shared by Shelf's ground truth and BODY25 (`LIMB_JOINTS`); person
 height is the bounding-box height of those joints in the image (detector.person_heights).
@@ -49,6 +51,8 @@ class DetectionTally:
     swapped: int = 0
     people: int = 0
     missed_people: int = 0
+    spurious_distances: list[float] = field(default_factory=list)
+    spurious_types: list[int] = field(default_factory=list)    # per view with any spurious candidate
 
     def add_view(self, gt_uv: np.ndarray, gt_valid: np.ndarray, candidates: list[np.ndarray]) -> None:
         """Count one view at one frame.
@@ -96,8 +100,16 @@ class DetectionTally:
                     self.swapped += 1
                 else:
                     self.missed += 1
+        types = 0
         for c, u in zip(candidates, used):
             self.spurious_scores.extend(c[~u, 2].tolist())
+            types += int((~u).any())
+            for x in c[~u, :2]:
+                d = [np.linalg.norm(gt_uv[p][gt_valid[p]] - x, axis=1).min() / heights[p] for p in range(P)
+                     if heights[p] > 0 and gt_valid[p].any()]
+                self.spurious_distances.append(min(d) if d else float("inf"))
+        if types:
+            self.spurious_types.append(types)
 
     @staticmethod
     def _distances(cands: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -123,6 +135,11 @@ class DetectionTally:
             "score_matched_std": float(ms.std()) if ms.size else float("nan"),
             "score_spurious_mean": float(ss.mean()) if ss.size else float("nan"),
             "score_spurious_std": float(ss.std()) if ss.size else float("nan"),
+            "spurious_distance_median": float(np.median(self.spurious_distances)) if self.spurious_distances
+            else float("nan"),
+            "spurious_within_height": float(np.mean(np.asarray(self.spurious_distances) <= 1.0))
+            if self.spurious_distances else float("nan"),
+            "spurious_joint_types": float(np.mean(self.spurious_types)) if self.spurious_types else float("nan"),
         }
 
 

@@ -20,6 +20,7 @@ from avatarpose_core.cameras.rig import look_at_rotation, pinhole_intrinsics
 from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.people import PeopleFrame, PersonPose
 from avatarpose_core.synth.clothing import clothing_offsets, dress, sample_style
+from avatarpose_core.synth.clutter import phantom_detections, plan_phantoms
 from avatarpose_core.synth.detector import DetectorNoise, detect
 from avatarpose_core.synth.errors import SynthError
 from avatarpose_core.synth.masks import MaskErrors, degrade_mask
@@ -39,6 +40,7 @@ MAX_CLOTHING = 0.2
 #: Mixed with a person's appearance seed to seed their clothing style (its own stream: dressing people
 #: leaves the cameras, looks and noise of a scene as they are).
 CLOTHING_STREAM = 0xC107
+CLUTTER_STREAM = 0xC1A7   # phantoms (spurious people) draw from their own stream: other draws stay as they were
 
 
 @dataclass(frozen=True)
@@ -304,6 +306,8 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
     backgrounds = {name: render_background(cam, room, lighting) for name, cam in cameras.items()}
 
     capture = SynthCapture(config, motion.name, cameras, [], [], [], [], [], [], config.skeleton)
+    phantoms = plan_phantoms(config.noise, T, len(cameras), len(people),
+                             np.random.default_rng([config.seed, CLUTTER_STREAM]))
     model_id = getattr(body_model, "model_id", "")
     for t in tqdm(range(T), desc="synth frames", disable=not progress, unit="frame"):
         stamp = BASE_STAMP_NS + int(round(t * 1e9 / config.fps))
@@ -318,6 +322,9 @@ def make_scene(config: SceneConfig, *, body_model=None, motion=None, cameras: di
             if config.mask_errors:
                 mask = degrade_mask(mask, view_rng, MaskErrors())
             found = detect(cam, keypoints, render, config.skeleton, config.noise, view_rng)
+            if phantoms:
+                found += phantom_detections(phantoms, t, c, cam, keypoints, config.skeleton, config.noise,
+                                            np.random.default_rng([config.seed, t, c, CLUTTER_STREAM]))
             found = [found[i] for i in view_rng.permutation(len(found))]  # a detector lists people in no order
             owners[name] = [kp.person_id for kp in found]
             detections = [PersonKeypoints2D(kp.points, kp.scores, kp.skeleton) for kp in found]  # identity unknown
