@@ -23,10 +23,12 @@ import torch
 
 from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
+from avatarpose_core.identity_metrics import identity_scores
 from avatarpose_core.metrics import evaluate_frames, people_shared_volume
 from avatarpose_core.shared_data import SHARED_DATA
 
 log = logging.getLogger(__name__)
+IDENTITY_THRESHOLD_MM = 500.0
 
 # Scored in the detector's joint set, so the SMPL variants publish the fitted mesh's keypoints in it.
 VARIANTS = {"triangulated": dict(fit_smpl=False), "smpl_fit_3d": dict(fit_smpl=True, output_joints="skeleton"),
@@ -44,15 +46,20 @@ def pcp_limbs(joint_set: str) -> list[tuple[int, int]]:
 
 
 def score(people_frames, capture) -> dict:
-    """Metrics (mm) of one variant's PeopleFrames against the capture's GT keypoints."""
+    """Metrics (mm) of one variant's PeopleFrames against the capture's GT keypoints; identity (IDF1, ID
+    switches, track ids) with a match under 500 mm mean joint distance, as bench.shelf."""
     preds = [pf.joints_array() * 1000.0 if len(pf) else np.zeros((0, len(capture.gt_keypoints[0][0]), 3))
              for pf in people_frames]
     scores = [np.array([p.confidence for p in pf.people]) for pf in people_frames]
     gts = [g * 1000.0 for g in capture.gt_keypoints]
     js = get_joint_set(capture.skeleton)
     m = evaluate_frames(preds, gts, pcp_limbs(capture.skeleton), scores=scores, joint_names=js.names)
+    ids = identity_scores([(np.arange(len(g)), g) for g in gts],
+                          [(np.array([p.track_id for p in pf.people], dtype=np.int64), x)
+                           for pf, x in zip(people_frames, preds)], IDENTITY_THRESHOLD_MM)
     return {"mpjpe": round(m.mpjpe, 1), "pcp": round(100 * m.pcp, 2), "ap@50": round(m.ap[50.0], 4),
-            "recall": round(m.recall, 4), "pck@50": round(m.pck, 4)}
+            "recall": round(m.recall, 4), "pck@50": round(m.pck, 4),
+            "idf1": round(ids.idf1, 2), "id_switches": ids.id_switches, "tracks": ids.tracks}
 
 
 def run_scene(config, body_model) -> dict:
@@ -68,9 +75,10 @@ def run_scene(config, body_model) -> dict:
         result[name] = {**score(out, capture), "seconds": round(time.perf_counter() - t0, 2)}
         if options["fit_smpl"]:   # meshes exist only for the SMPL fits
             result[name]["penetration_cm3"] = round(people_shared_volume(body_model, out), 2)
-        log.info("%-18s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  recall %.3f  (%.1f s)", capture.motion_name,
-                 name, result[name]["mpjpe"], result[name]["pcp"], result[name]["ap@50"], result[name]["recall"],
-                 result[name]["seconds"])
+        log.info("%-18s %-13s MPJPE %6.1f mm  PCP %6.2f  AP@50 %.3f  recall %.3f  IDF1 %.1f  ID sw %d  tracks %d "
+                 "(%.1f s)", capture.motion_name, name, result[name]["mpjpe"], result[name]["pcp"],
+                 result[name]["ap@50"], result[name]["recall"], result[name]["idf1"], result[name]["id_switches"],
+                 result[name]["tracks"], result[name]["seconds"])
     return result
 
 
@@ -111,7 +119,8 @@ def main(argv: list[str] | None = None) -> dict:
                                       motion=scene_motion(scene), seed=args.seed), body_model)
                for scene in args.scenes.split(",")]
     summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
-                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "penetration_cm3") if k in results[0][name]}
+                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "idf1", "id_switches", "tracks", "penetration_cm3")
+                      if k in results[0][name]}
                for name in VARIANTS}
     out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
     print(json.dumps(out))
