@@ -3,8 +3,8 @@
 Clutter (detections of nobody, or a person glimpsed by two views for a few frames) makes short tracks, and a
 person lost for a moment comes back under a new id. Both cost the refinement an avatar, so:
 
-- a track is *confirmed* only on evidence: seen in `min_frames` frames, by at least `min_views` views in one
-  of them (capped at the number of cameras), with plausible limb lengths (`plausible_bones`);
+- a track is *confirmed* only on evidence: seen in `min_frames` frames by at least `min_views` views each
+  (capped at the number of cameras), with plausible limb lengths (`plausible_bones`);
 - a fragment that starts after another ended is the same person when the earlier one, carried on at its
   last velocity, or the later one, carried back at its first, lands near the other's end (a radius that
   grows with the gap), and their limbs have the same lengths. The tracker (`tracking.py`) applies this
@@ -29,8 +29,8 @@ SKELETON_OF_JOINTS = {25: "body25", 17: "coco17"}
 @dataclass(frozen=True)
 class StitchConfig:
     """Confirmation and stitching settings (metres, frames)."""
-    min_frames: int = 5              # frames a track is seen in before it is confirmed
-    min_views: int = 3               # views in one frame (capped at the cameras present) to confirm
+    min_frames: int = 5              # frames a track is seen in by min_views views before it is confirmed
+    min_views: int = 3               # (capped at the number of cameras)
     bone_range: tuple[float, float] = (0.12, 0.65)   # plausible median length of every long limb
     bone_tolerance: float = 0.2      # relative difference of median limb lengths of two fragments
     radius: float = 0.35             # root distance that stitches two fragments across a short gap ...

@@ -49,14 +49,14 @@ class Track:
     last_frame: int
     hits: int = 1
     confirmed: bool = False
-    max_views: int = 0
+    well_seen: int = 0               # frames seen by enough views to count as evidence (StitchConfig.min_views)
     root_frames: list[int] = field(default_factory=list)      # recent frames and roots (velocity)
     root_history: list[np.ndarray] = field(default_factory=list)
     bone_history: list[np.ndarray] = field(default_factory=list)  # recent limb lengths (plausibility)
 
-    def observe(self, frame: int, X: np.ndarray, views: int, keep: int) -> None:
-        """Record one frame's evidence: views, root position, limb lengths (the last `keep` frames)."""
-        self.max_views = max(self.max_views, views)
+    def observe(self, frame: int, X: np.ndarray, well_seen: bool, keep: int) -> None:
+        """Record one frame's evidence: enough views or not, root position, limb lengths (the last `keep`)."""
+        self.well_seen += int(well_seen)
         r = roots(X)
         if np.isfinite(r).all():
             self.root_frames.append(frame)
@@ -251,10 +251,8 @@ class MultiPersonTracker:
     def _observe(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:
         """Record a frame's evidence and confirm the track once it is enough (`StitchConfig`)."""
         icfg = self.config.identity
-        track.observe(frame, X, views, icfg.velocity_frames)
-        if not track.confirmed and track.hits >= icfg.min_frames \
-                and track.max_views >= min(icfg.min_views, len(self.geometry.names)) \
-                and plausible_bones(track.bones(), icfg):
+        track.observe(frame, X, views >= min(icfg.min_views, len(self.geometry.names)), icfg.velocity_frames)
+        if not track.confirmed and track.well_seen >= icfg.min_frames and plausible_bones(track.bones(), icfg):
             track.confirmed = True
             self.confirmed_ids.add(track.track_id)
 
