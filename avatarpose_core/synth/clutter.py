@@ -6,8 +6,9 @@ annotated people (median 0.43 person heights from the nearest annotated joint, 9
 people the annotation leaves out, reflections, half-seen passers-by. What fragments tracks is that such a
 phantom persists over frames and is sometimes seen, consistently, by two views.
 
-The model: a phantom is a real person's 3D skeleton moved along the floor by `offset` x 1.7 m (lognormal
-around `offset`, spread `offset_spread`) in a random direction, living U(0.5, 1.5) x `frames` frames,
+The model: a phantom is a real person's 3D skeleton turned about its vertical axis by a random angle (so
+that it is not the same 2D skeleton where a view looks along the offset) and moved along the floor by
+`offset` x 1.7 m (lognormal around `offset`, spread `offset_spread`) in a random direction, living U(0.5, 1.5) x `frames` frames,
 seen by one view, or with probability `ghost_share` by two; in each of its views and frames each
 joint is detected with probability `keep`, with the detector's pixel noise and spurious-candidate scores.
 Phantoms are born at a steady pace (a random phase, not a Poisson count: short captures then meet about
@@ -30,9 +31,10 @@ PERSON_HEIGHT_M = 1.7
 
 @dataclass(frozen=True)
 class Phantom:
-    """One spurious person: a copy of person `host` moved by `offset` (3,) metres, seen by `views` during
-    frames start .. start + length - 1."""
+    """One spurious person: a copy of person `host` turned by `yaw` about its centre and moved by `offset`
+    (3,) metres, seen by `views` during frames start .. start + length - 1."""
     host: int
+    yaw: float
     offset: np.ndarray
     start: int
     length: int
@@ -66,7 +68,8 @@ def plan_phantoms(noise, frames: int, cameras: int, people: int, rng: np.random.
             dist = PERSON_HEIGHT_M * noise.clutter_offset * np.exp(noise.clutter_offset_spread * rng.normal())
             n_views = 2 if cameras >= 2 and rng.uniform() < noise.clutter_ghost_share else 1
             views = tuple(sorted(rng.choice(cameras, n_views, replace=False).tolist()))
-            out.append(Phantom(int(rng.integers(people)), dist * np.array([np.cos(angle), np.sin(angle), 0.0]),
+            yaw = rng.uniform(0.5, 2 * np.pi - 0.5)
+            out.append(Phantom(int(rng.integers(people)), yaw, dist * np.array([np.cos(angle), np.sin(angle), 0.0]),
                                max(t, 0), length + min(t, 0), views))
     return out
 
@@ -85,7 +88,10 @@ def phantom_detections(phantoms: list[Phantom], t: int, view: int, camera: Camer
     for ph in phantoms:
         if not ph.alive(t) or view not in ph.views:
             continue
-        X = keypoints[ph.host] + ph.offset
+        host = keypoints[ph.host]
+        centre = np.nanmean(host, axis=0) * np.array([1.0, 1.0, 0.0])
+        c, s = np.cos(ph.yaw), np.sin(ph.yaw)
+        X = (host - centre) @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) + centre + ph.offset
         uv = camera.project(X)
         inside = camera.visible(X)
         if inside.sum() < noise.min_visible:
