@@ -1,5 +1,6 @@
 """The Shelf benchmark end to end on all 301 frames: real detections -> tracked people scored with the
-protocol. Its average PCP is the README's headline figure, pinned here within 0.05."""
+protocol. Its average PCP is the README's headline figure, pinned here within 0.05; the identity figures
+(track count, ID switches, IDF1) and the tuning / held-out ranges are checked beside it."""
 import re
 from pathlib import Path
 
@@ -28,6 +29,16 @@ def test_full_shelf_pcp_is_the_readme_figure(tmp_path, capsys):
     assert result["ours"]["pcp_average"] == pytest.approx(readme_shelf_average(), abs=0.05)
     assert result["ours"]["pcp_average"] == pytest.approx(97.92, abs=0.05)   # and the README says 97.92
     assert result["ours"]["recall@500"] == 1.0
+    # identity: every annotated actor keeps one id, and clutter does not become people (4 actors are
+    # annotated and one more person crosses the back of the room, as in 4D Association's output)
+    assert result["tracks"] <= 5
+    assert sorted(result["ranges"]) == ["300:450", "300:600", "451:600"]
+    whole = result["ranges"]["300:600"]
+    assert whole["ours"]["tracks"] == result["tracks"] and whole["peer_4da"]["tracks"] == 5
+    assert whole["ours"]["id_switches"] == 0 and whole["ours"]["idr"] == 100.0
+    assert whole["ours"]["idf1"] > 70.0 and whole["peer_4da"]["idf1"] == pytest.approx(74.62, abs=0.01)
+    assert whole["ours"]["pcp_average"] == result["ours"]["pcp_average"]
+    assert result["ranges"]["300:450"]["ours"]["pcp_average"] == pytest.approx(98.29, abs=0.05)
     assert result["fps"] > 0 and result["fps_spread"]["n"] == 1
     assert result["peer_speed"]["label"] == "measured once on this machine type, not in this run"
     back = np.load(out)
@@ -59,3 +70,15 @@ def test_write_npz_leaves_no_temporary_file(tmp_path):
     write_npz(out, joints=np.zeros((2, 14, 3)), frame=np.array([300, 301]), track=np.array([0, 1]))
     back = np.load(out)
     assert sorted(back.files) == ["frame", "joints", "track"] and list(tmp_path.glob("sub/*.tmp*")) == []
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="shared Shelf data (../shared/data/shelf_4da) not present")
+def test_frames_option_runs_and_scores_only_that_range():
+    result = shelf.main(["--frames", "440:460"])
+    assert result["frames"] == 21 and result["frame_range"] == [440, 460]
+    assert sorted(result["ranges"]) == ["440:450", "440:460", "451:460"]
+    assert result["ranges"]["440:460"]["ours"]["frames"] == [440, 460]
+    with pytest.raises(SystemExit):
+        shelf.main(["--frames", "290:310"])
+    with pytest.raises(SystemExit):
+        shelf.main(["--frames", "400:300"])
