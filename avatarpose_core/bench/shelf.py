@@ -84,6 +84,15 @@ def parse_frames(text: str) -> tuple[int, int]:
     return a, b
 
 
+def json_safe(x):
+    """NaN (an actor absent from a range) as null, so that the printed line is strict JSON."""
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [json_safe(v) for v in x]
+    return None if isinstance(x, float) and not np.isfinite(x) else x
+
+
 def score_range(joints: np.ndarray, frame: np.ndarray, track: np.ndarray, gt: np.ndarray, gt_frames: np.ndarray,
                 first: int, last: int) -> dict:
     """PCP, identity scores and track count of stacked predictions on Shelf frames first..last (inclusive)."""
@@ -93,7 +102,7 @@ def score_range(joints: np.ndarray, frame: np.ndarray, track: np.ndarray, gt: np
     j, f, t = joints[inside], frame[inside], track[inside]
     pcp = shelf_pcp(group_by_frame(j, f, frames), g)
     ids = identity_scores(frames_from_actors(g), frames_from_stacked(j, f, t, frames), IDENTITY_THRESHOLD_MM)
-    return {"frames": [int(first), int(last)], **pcp.as_dict(), **ids.as_dict()}
+    return json_safe({"frames": [int(first), int(last)], **pcp.as_dict(), **ids.as_dict()})
 
 
 def people_arrays(frame: DetectionFrame, config: AssemblyConfig) -> np.ndarray:
