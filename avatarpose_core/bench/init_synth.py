@@ -119,8 +119,8 @@ def main(argv: list[str] | None = None) -> dict:
                                       motion=scene_motion(scene), seed=args.seed), body_model)
                for scene in args.scenes.split(",")]
     summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
-                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "idf1", "id_switches", "tracks", "penetration_cm3")
-                      if k in results[0][name]}
+                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "idf1", "id_switches", "tracks",
+                                "penetration_cm3") if k in results[0][name]}
                for name in VARIANTS}
     out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
     print(json.dumps(out))

@@ -1,21 +1,21 @@
 """Spurious detections ("clutter"): people the ground truth does not hold, as a real detector reports them.
 
-On Shelf, OpenPose lists 0.64 candidates per annotated joint that belong to no annotated person; they come
-as whole skeletons (a median of 11 of the 12 limb joints in a view and frame that has any) lying near the
-annotated people (median 0.43 person heights from the nearest annotated joint, 91% within one height):
-people the annotation leaves out, reflections, half-seen passers-by. What fragments tracks is that such a
+On Shelf, OpenPose lists 0.64 candidates per annotated joint that belong to no annotated person
+(`detector_stats`); they come as whole skeletons (9.8 of the 12 limb joint types in a view that has any)
+lying near the annotated people (median 0.53 person heights from the nearest annotated joint, 74% within
+one height): people the annotation leaves out, half-seen passers-by. What fragments tracks is that such a
 phantom persists over frames and is sometimes seen, consistently, by two views.
 
 The model: a phantom is a real person's 3D skeleton turned about its vertical axis by a random angle (so
 that it is not the same 2D skeleton where a view looks along the offset) and moved along the floor by
-`offset` x 1.7 m (lognormal around `offset`, spread `offset_spread`) in a random direction, living U(0.5, 1.5) x `frames` frames,
-seen by one view, or with probability `ghost_share` by two; in each of its views and frames each
-joint is detected with probability `keep`, with the detector's pixel noise and spurious-candidate scores.
-Phantoms are born at a steady pace (a random phase, not a Poisson count: short captures then meet about
-the calibrated amount) so that a view holds `rate` phantoms per real person on average. Rates, offset and
-keep are fitted by `python -m avatarpose_core.synth.calibrate_detector` (spurious figures of
-detector_stats); `ghost_share` cannot be read off Shelf's 2D statistics and is an assumption (see
-DetectorNoise).
+`offset` x 1.7 m (lognormal around `offset`, spread `offset_spread`) in a random direction, living
+U(0.5, 1.5) x `frames` frames, seen by one view, or with probability `ghost_share` by two; in each of its
+views and frames each joint is detected with probability `keep`, with the detector's pixel noise and
+spurious-candidate scores. Phantoms are born at a steady pace (a random phase, not a Poisson count: short
+captures then meet about the calibrated amount) so that a view holds `rate` phantoms per real person on
+average. Rate, offset and keep were fitted against `python -m avatarpose_core.synth.calibrate_detector`
+(its spurious figures: rate, joint types, scores within tolerance; distance reported beside);
+`ghost_share` (0.2) cannot be read off 2D statistics and is an assumption.
 """
 from __future__ import annotations
 
