@@ -147,9 +147,9 @@ class Initialiser:
         if self.tracker is None:
             self.tracker = MultiPersonTracker(self.geometry, J, self.config.tracker)
         estimates = [self.tracker.step(f.index, vs) for f, vs in zip(frames, views)]
-        # tentative tracks that the evidence never confirmed (clutter) are not people
-        seq = clean_tracks(collect_tracks(estimates, J, self.tracker.confirmed_ids), self.config.temporal,
-                           self.skeleton, self.bone_lengths)
+        # tentative tracks that the evidence did not confirm (clutter) are not people
+        seq = clean_tracks(collect_tracks(estimates, J, self.tracker.output_ids(frames[-1].index)),
+                           self.config.temporal, self.skeleton, self.bone_lengths)
         fits = self._fit(seq, views) if self.config.fit_smpl and len(seq.track_ids) else {}
         out = []
         for k, frame in enumerate(frames):

@@ -50,6 +50,7 @@ class Track:
     hits: int = 1
     confirmed: bool = False
     well_seen: int = 0               # frames seen by enough views to count as evidence (StitchConfig.min_views)
+    first_frame: int = -1
     root_frames: list[int] = field(default_factory=list)      # recent frames and roots (velocity)
     root_history: list[np.ndarray] = field(default_factory=list)
     bone_history: list[np.ndarray] = field(default_factory=list)  # recent limb lengths (plausibility)
@@ -226,6 +227,7 @@ class MultiPersonTracker:
                 track = Track(self._next_id, X[k].copy(), np.where(np.isfinite(X[k]).all(-1), 0, 10 ** 6),
                               frame)
                 self._next_id += 1
+                track.first_frame = frame
                 self._observe(track, frame, X[k], len(everyone[k].members))
                 log.debug("frame %d: new track %d from views %s", frame, track.track_id, everyone[k].members)
             else:
@@ -236,6 +238,19 @@ class MultiPersonTracker:
         self.lost = [t for t in self.lost if frame - t.last_frame <= cfg.identity.online_frames]
         if cfg.max_people is not None and len(out) > cfg.max_people:
             out = sorted(out, key=lambda e: -e.confidence)[:cfg.max_people]
+        return out
+
+    def output_ids(self, last_frame: int) -> set[int]:
+        """Ids to publish at the end of a window ending at `last_frame`: the confirmed tracks, and tentative
+        ones that began too recently to be confirmed but were seen well in every frame since (the evidence
+        the latency allows; one-view or two-view clutter never is)."""
+        icfg = self.config.identity
+        out = set(self.confirmed_ids)
+        for track in self.tracks:
+            span = last_frame - track.first_frame + 1
+            if not track.confirmed and track.last_frame == last_frame and span < icfg.min_frames \
+                    and track.well_seen == span and plausible_bones(track.bones(), icfg):
+                out.add(track.track_id)
         return out
 
     def _update(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:

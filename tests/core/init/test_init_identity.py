@@ -120,3 +120,24 @@ def test_offline_stitching_drops_short_and_implausible_tracks():
     giant = fragment(F, range(0, 50), -5.0, scale=3.0)    # limbs of over a metre
     out = stitch_tracks(sequence(good, short, giant), StitchConfig())
     assert out.track_ids.tolist() == [0]
+
+
+def test_a_window_publishes_new_people_on_the_evidence_its_length_allows():
+    rng = np.random.default_rng(5)
+    cams = ring(4)
+    tracker = MultiPersonTracker(ViewGeometry.from_cameras(cams), 25)
+    newcomer = body25((0.0, -1.5), 0.0)
+    for f in range(10):
+        views = detections(cams, walk(f) if f < 8 else {**walk(f), "C": newcomer}, rng)
+        if f >= 8:                                      # a two-view ghost appears with C
+            ghost = body25((1.5, -1.0), 1.0)
+            for v in (0, 1):
+                views[v] = np.concatenate([views[v], observe(cams[v], ghost)[None]])
+        est = tracker.step(f, views)
+    c = next(e.track_id for e in est if np.linalg.norm(e.joints - newcomer, axis=-1).mean() < 0.05)
+    assert c not in tracker.confirmed_ids                # 2 frames: not confirmed yet ...
+    published = tracker.output_ids(9)
+    assert c in published and len(published) == 3       # ... but every frame it had, it was seen well
+    unpublished = [e for e in est if e.track_id not in published]
+    assert [e.num_views for e in unpublished] == [2]       # the ghost: tracked, tentative, not published
+    assert tracker.output_ids(10) == tracker.confirmed_ids   # not seen in a window's last frame: no doubt
