@@ -50,14 +50,16 @@ class Track:
     hits: int = 1
     confirmed: bool = False
     well_seen: int = 0               # frames seen by enough views to count as evidence (StitchConfig.min_views)
+    fully_seen: int = 0              # frames seen by every camera that detected anybody
     first_frame: int = -1
     root_frames: list[int] = field(default_factory=list)      # recent frames and roots (velocity)
     root_history: list[np.ndarray] = field(default_factory=list)
     bone_history: list[np.ndarray] = field(default_factory=list)  # recent limb lengths (plausibility)
 
-    def observe(self, frame: int, X: np.ndarray, well_seen: bool, keep: int) -> None:
-        """Record one frame's evidence: enough views or not, root position, limb lengths (the last `keep`)."""
+    def observe(self, frame: int, X: np.ndarray, well_seen: bool, fully_seen: bool, keep: int) -> None:
+        """Record one frame's evidence: enough views or all, root position, limb lengths (the last `keep`)."""
         self.well_seen += int(well_seen)
+        self.fully_seen += int(fully_seen)
         r = roots(X)
         if np.isfinite(r).all():
             self.root_frames.append(frame)
@@ -95,6 +97,7 @@ class MultiPersonTracker:
         self.lost: list[Track] = []          # confirmed tracks lost for less than identity.online_frames
         self.confirmed_ids: set[int] = set()
         self._next_id = 0
+        self._detecting = 0
 
     def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
                      candidates: list[list[np.ndarray]] | None = None):
@@ -158,6 +161,7 @@ class MultiPersonTracker:
             the people seen or held this frame, with persistent track ids.
         """
         cfg = self.config
+        self._detecting = sum(len(p) > 0 for p in views)     # views that detected anybody this frame
         taken = [np.zeros(len(p), dtype=bool) for p in views]
         clusters = [Cluster(track=t) for t in range(len(self.tracks))]
         if self.tracks:
@@ -242,14 +246,15 @@ class MultiPersonTracker:
 
     def output_ids(self, last_frame: int) -> set[int]:
         """Ids to publish at the end of a window ending at `last_frame`: the confirmed tracks, and tentative
-        ones that began too recently to be confirmed but were seen well in every frame since (the evidence
-        the latency allows; one-view or two-view clutter never is)."""
+        ones that began too recently to be confirmed but were seen, in every frame since, by every camera that
+        detected anybody (the evidence the latency allows: less time, so all views; clutter that a few views
+        agree on is not)."""
         icfg = self.config.identity
         out = set(self.confirmed_ids)
         for track in self.tracks:
             span = last_frame - track.first_frame + 1
             if not track.confirmed and track.last_frame == last_frame and span < icfg.min_frames \
-                    and track.well_seen == span and plausible_bones(track.bones(), icfg):
+                    and track.fully_seen == span and plausible_bones(track.bones(), icfg):
                 out.add(track.track_id)
         return out
 
@@ -266,7 +271,8 @@ class MultiPersonTracker:
     def _observe(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:
         """Record a frame's evidence and confirm the track once it is enough (`StitchConfig`)."""
         icfg = self.config.identity
-        track.observe(frame, X, views >= min(icfg.min_views, len(self.geometry.names)), icfg.velocity_frames)
+        V = len(self.geometry.names)
+        track.observe(frame, X, views >= min(icfg.min_views, V), views >= self._detecting, icfg.velocity_frames)
         if not track.confirmed and track.well_seen >= icfg.min_frames and plausible_bones(track.bones(), icfg):
             track.confirmed = True
             self.confirmed_ids.add(track.track_id)
