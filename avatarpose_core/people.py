@@ -35,6 +35,8 @@ class PersonPose:
         body_pose: (69,) axis-angle of the 23 other SMPL joints.  transl: (3,) metres.
         joints: (J, 3) world joint positions in `joint_set` order; NaN rows mean missing.
         confidence: in [0, 1].  body_model: `BodyModel.model_id` the parameters belong to ("" if none).
+        joint_confidence: (J,) per-joint confidence in [0, 1] (low where a joint was not triangulated but
+            filled from the body model, the skeleton or neighbouring frames); None if not estimated.
     """
 
     track_id: int
@@ -46,6 +48,7 @@ class PersonPose:
     joint_set: str = "smpl24"
     confidence: float = 1.0
     body_model: str = ""
+    joint_confidence: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.track_id, bool) or not isinstance(self.track_id, (int, np.integer)):
@@ -73,6 +76,11 @@ class PersonPose:
         self.confidence = confidence
         if not isinstance(self.body_model, str):
             raise PeopleError(f"{who}: body_model must be a str, got {self.body_model!r}")
+        if self.joint_confidence is not None:
+            jc = _vector(self.joint_confidence, len(joints), "joint_confidence", who)
+            if ((jc < 0) | (jc > 1)).any():
+                raise PeopleError(f"{who}: joint_confidence must be in [0, 1]")
+            self.joint_confidence = jc
 
     @property
     def pose(self) -> np.ndarray:

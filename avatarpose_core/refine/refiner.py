@@ -121,7 +121,7 @@ class Refiner:
                 full_betas[:num_betas] = betas[p, :num_betas].double().cpu().numpy()
                 refined.append(PersonPose(tid, full_betas, go[p].double().cpu().numpy(), bp[p].double().cpu().numpy(),
                                           tr[p].double().cpu().numpy(), joints.double().cpu().numpy(), old.joint_set,
-                                          old.confidence, model_id or old.body_model))
+                                          old.confidence, model_id or old.body_model, old.joint_confidence))
             passed = [p for p in frame.people if p.track_id in skipped]
             out.append(PeopleFrame(frame.index, frame.stamp_ns, sorted(refined + passed, key=lambda q: q.track_id)))
         return out

@@ -1,7 +1,7 @@
 """PeopleFrame <-> avatarpose_msgs/SMPLPersonArray.
 
-Missing joints (NaN rows in `PersonPose.joints`) travel as NaN points; PersonPose has no per-joint
-confidence, so `joint_confidence` is written empty ("not estimated"). Reading, a joint whose
+Missing joints (NaN rows in `PersonPose.joints`) travel as NaN points; `PersonPose.joint_confidence`
+travels as `joint_confidence` (empty when None: "not estimated"). Reading, a joint whose
 joint_confidence is 0 (another producer's way to say missing) becomes a NaN row.
 """
 
@@ -28,7 +28,8 @@ def people_to_msg(frame: PeopleFrame, world_frame: str = "world", *, typestore: 
             global_orient=np.asarray(p.global_orient, np.float32), body_pose=np.asarray(p.body_pose, np.float32),
             transl=np.asarray(p.transl, np.float32), joint_set=p.joint_set,
             joints=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in np.asarray(p.joints, np.float64)],
-            joint_confidence=np.zeros(0, np.float32), confidence=float(p.confidence))
+            joint_confidence=np.zeros(0, np.float32) if p.joint_confidence is None
+            else np.asarray(p.joint_confidence, np.float32), confidence=float(p.confidence))
         for p in frame.people
     ]
     return T[SMPL_PERSON_ARRAY](header=make_header(frame.stamp_ns, world_frame, store), people=people)
@@ -57,7 +58,8 @@ def people_from_msg(msg, index: int = 0, *, topic: str = "") -> PeopleFrame:
                 global_orient=np.asarray(person.global_orient, np.float64),
                 body_pose=np.asarray(person.body_pose, np.float64), transl=np.asarray(person.transl, np.float64),
                 joints=joints, joint_set=person.joint_set or "smpl24", confidence=float(person.confidence),
-                body_model=person.body_model))
+                body_model=person.body_model,
+                joint_confidence=np.clip(conf.astype(np.float64), 0.0, 1.0) if conf.size else None))
         except PeopleError as exc:
             raise RosMsgError(f"{where}: {exc}") from exc
     try:

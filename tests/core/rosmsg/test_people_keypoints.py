@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from avatarpose_core.capture.keypoints import PersonKeypoints2D
-from avatarpose_core.people import PeopleFrame, PersonPose
+from avatarpose_core.people import PeopleError, PeopleFrame, PersonPose
 from avatarpose_core.rosmsg import RosMsgError
 from avatarpose_core.rosmsg.keypoints import keypoints_from_msg, keypoints_to_msg
 from avatarpose_core.rosmsg.people import people_from_msg, people_to_msg
@@ -36,6 +36,24 @@ def test_people_frame_round_trips(store):
             np.testing.assert_allclose(getattr(b, field), getattr(a, field), rtol=1e-6, atol=1e-6)  # float32 on the wire
         np.testing.assert_array_equal(b.joints, a.joints)  # float64 points, NaN kept
     assert people_from_msg(people_to_msg(PeopleFrame(0, 0, []))).people == []
+
+
+def test_joint_confidence_round_trips_and_bad_values_are_refused(store):
+    a = person(4)
+    a.joints[3] = 0.0
+    conf = np.linspace(0.1, 1.0, 24)
+    filled = PersonPose(a.track_id, a.betas, a.global_orient, a.body_pose, a.transl, a.joints,
+                        joint_confidence=conf)
+    msg = cdr_round_trip(store, people_to_msg(PeopleFrame(0, 9, [filled, person(5)])))
+    np.testing.assert_allclose(msg.people[0].joint_confidence, conf, rtol=1e-6)
+    assert len(msg.people[1].joint_confidence) == 0            # not estimated: empty
+    back = people_from_msg(msg)
+    np.testing.assert_allclose(back.people[0].joint_confidence, conf, rtol=1e-6)
+    assert back.people[1].joint_confidence is None
+    with pytest.raises(PeopleError, match="person 4: joint_confidence must have shape"):
+        PersonPose(4, a.betas, a.global_orient, a.body_pose, a.transl, a.joints, joint_confidence=conf[:5])
+    with pytest.raises(PeopleError, match=r"person 4: joint_confidence must be in \[0, 1\]"):
+        PersonPose(4, a.betas, a.global_orient, a.body_pose, a.transl, a.joints, joint_confidence=conf + 1)
 
 
 def test_zero_joint_confidence_means_missing_and_bad_sizes_are_named(store):
