@@ -22,8 +22,8 @@ time includes, so no per-frame ratio is formed with it).
                                           [--repeats N] [--processes N]
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
-A prediction's joints are NaN where that joint was not triangulated (a partly seen person): a scorer must
-skip or count them as wrong (ours counts them wrong), not average over them.
+Every joint of a prediction is filled: a joint no two views saw comes from the track's neighbouring frames
+or its skeleton (`init.completion`), so a partly seen person has no NaN joints.
 `--smpl-fit` also scores SMPL fitted to the tracks (windows of 30 frames; BODY_25 keypoints of the fit).
 """
 from __future__ import annotations
@@ -43,6 +43,7 @@ import numpy as np
 
 from avatarpose_core.cameras import read_4da_calibration
 from avatarpose_core.init.association import ViewGeometry
+from avatarpose_core.init.completion import FILLED_MAX
 from avatarpose_core.init.openpose import AssemblyConfig, DetectionFrame, assemble_people, read_detections
 from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean_tracks, collect_tracks
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
@@ -107,9 +108,10 @@ def smpl_fitted(seq: TrackedSequence, window: int = 30) -> TrackedSequence:
         if len(rows) == 0:
             continue
         X = seq.joints[rows, frames]
-        fit = fit_smpl_to_joints(model, X, np.isfinite(X).all(-1).astype(np.float64), "body25")
+        W = np.isfinite(X).all(-1) & (seq.joint_confidence[rows, frames] > FILLED_MAX)   # filled joints: the fit's
+        fit = fit_smpl_to_joints(model, X, W.astype(np.float64), "body25")
         joints[rows, frames] = np.where(seq.present[rows, frames][..., None, None], fit.joints, np.nan)
-    return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence)
+    return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence, seq.joint_confidence)
 
 
 def write_npz(path: Path, **arrays: np.ndarray) -> None:

@@ -3,8 +3,11 @@
 `Initialiser.process_window` keeps its tracker (track ids, last skeletons) and each person's shape across
 consecutive windows, so a ROS node can feed windows as they arrive. Per window: keypoints are validated
 (NaN, zero score or out-of-image joints are missing) and undistorted, people are associated, triangulated
-and tracked frame by frame, tracks are gap-filled and smoothed within the window, and (with `fit_smpl`)
-SMPL is fitted to each person's joints over the window; shapes of known people stay fixed.
+and tracked frame by frame, tracks are gap-filled and smoothed within the window, joints no two views saw
+are filled (`init.completion`), and (with `fit_smpl`) SMPL is fitted to each person's joints over the
+window, the filled joints left to the body model; shapes of known people stay fixed. Every published
+person has all its joints and a per-joint confidence (`PersonPose.joint_confidence`): low where a joint
+was filled rather than triangulated.
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.capture.frames import MultiViewFrame
 from avatarpose_core.init.association import ViewGeometry, anchor_costs
+from avatarpose_core.init.completion import FILLED_MAX
 from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.fit2d import Fit2DConfig, fit_smpl_to_2d
 from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks
@@ -88,6 +92,7 @@ class Initialiser:
         self.tracker: MultiPersonTracker | None = None
         self.betas: dict[int, np.ndarray] = {}
         self.bone_lengths: dict[int, np.ndarray] = {}     # per track, kept across windows
+        self._confidence_map: dict[str, np.ndarray] = {}  # output joint set -> nearest skeleton joint
         self._warned: set[str] = set()
 
     # --- input ------------------------------------------------------------------------------------
@@ -158,14 +163,18 @@ class Initialiser:
                 if not np.isfinite(joints).any():
                     continue
                 conf = float(np.clip(seq.confidence[t, k], 0.0, 1.0))
+                joint_conf = seq.joint_confidence[t, k]
                 if tid in fits:
                     fit, row, published, joint_set = fits[tid]
+                    if joint_set != self.skeleton:
+                        joint_conf = joint_conf[self._nearest_skeleton_joint(joint_set)]
                     people.append(PersonPose(tid, fit.betas[row], fit.global_orient[row, k], fit.body_pose[row, k],
                                              fit.transl[row, k], published[row, k], joint_set, conf,
-                                             self.body_model.model_id))
+                                             self.body_model.model_id, joint_conf))
                 else:
                     people.append(PersonPose(tid, np.zeros(10), np.zeros(3), np.zeros(69),
-                                             np.nanmean(joints, axis=0), joints, self.skeleton, conf, ""))
+                                             np.nanmean(joints, axis=0), joints, self.skeleton, conf, "",
+                                             np.where(np.isfinite(joints).all(-1), joint_conf, 0.0)))
             out.append(PeopleFrame(frame.index, frame.stamp_ns, people))
         return out
 
@@ -182,7 +191,7 @@ class Initialiser:
             if not rows:
                 continue
             X = seq.joints[rows]
-            W = np.isfinite(X).all(-1).astype(np.float64)
+            W = (np.isfinite(X).all(-1) & (seq.joint_confidence[rows] > FILLED_MAX)).astype(np.float64)
             betas = np.stack([self.betas[int(seq.track_ids[t])] for t in rows]) if fixed else None
             cfg = replace(self.config.smpl_fit, fit_shape=False) if fixed else self.config.smpl_fit
             fit = fit_smpl_to_joints(self.body_model, X, W, self.skeleton, cfg, betas=betas)
@@ -213,6 +222,21 @@ class Initialiser:
             joints = out.joints if self.config.output_joints == "smpl24" else \
                 model.keypoints(out.vertices, out.joints, self.config.output_joints)
         return joints.double().cpu().numpy().reshape(P, F, -1, 3), self.config.output_joints
+
+    def _nearest_skeleton_joint(self, joint_set: str) -> np.ndarray:
+        """(J_out,) for each joint of `joint_set`, the detector skeleton's joint nearest it in the body
+        model's rest pose: its confidence is the output joint's."""
+        if joint_set not in self._confidence_map:
+            model = self.body_model
+            with torch.no_grad():
+                zeros = lambda n: torch.zeros(1, n, dtype=model.v_template.dtype, device=model.v_template.device)  # noqa: E731
+                out = model(zeros(10), zeros(3), zeros(69), zeros(3))
+                ref = model.keypoints(out.vertices, out.joints, self.skeleton)[0].double().cpu().numpy()
+                pub = out.joints[0] if joint_set == "smpl24" else model.keypoints(out.vertices, out.joints,
+                                                                                   joint_set)[0]
+            pub = pub.double().cpu().numpy()
+            self._confidence_map[joint_set] = np.linalg.norm(pub[:, None] - ref[None], axis=-1).argmin(1)
+        return self._confidence_map[joint_set]
 
     def _track_keypoints(self, seq, rows, views) -> np.ndarray:
         """(P, F, V, J, 3) 2D keypoints of each track: the detection nearest its projected joints."""

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from avatarpose_core.init.association import ViewGeometry
+from avatarpose_core.init.completion import complete_track, joint_confidence
 from avatarpose_core.init.skeletons import LIMB_CHAINS
 from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth
 from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, TrackerConfig
@@ -14,20 +15,25 @@ from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, Tr
 @dataclass(frozen=True)
 class TemporalConfig:
     """Offline clean-up: gaps up to `max_gap` frames are interpolated, then Gaussian smoothing, then (if
-    the skeleton is known) each track's arm and leg bones get constant lengths."""
+    the skeleton is known) each track's arm and leg bones get constant lengths and, with `complete`, the
+    joints still unknown in a frame where the person is present are filled (`init.completion`)."""
     max_gap: int = 10
     sigma: float = 1.0
     constant_bones: bool = True
+    complete: bool = True
 
 
 @dataclass
 class TrackedSequence:
-    """Tracks over F frames: `track_ids (T,)`, `joints (T, F, J, 3)` NaN where unseen,
-    `present (T, F)` bool (the person exists in that frame), `confidence (T, F)`."""
+    """Tracks over F frames: `track_ids (T,)`, `joints (T, F, J, 3)` NaN where unknown,
+    `present (T, F)` bool (the person exists in that frame), `confidence (T, F)`, and
+    `joint_confidence (T, F, J)` (0 where unknown; before clean-up, the joints' summed inlier detection
+    score in that frame, 0 where not triangulated)."""
     track_ids: np.ndarray
     joints: np.ndarray
     present: np.ndarray
     confidence: np.ndarray
+    joint_confidence: np.ndarray | None = None
 
     def frame_people(self, f: int) -> tuple[np.ndarray, np.ndarray]:
         """(track ids (P,), joints (P, J, 3)) of the people present in frame f."""
@@ -43,17 +49,20 @@ def collect_tracks(estimates: list[list[PersonEstimate]], num_joints: int) -> Tr
     joints = np.full((len(ids), F, num_joints, 3), np.nan)
     present = np.zeros((len(ids), F), dtype=bool)
     conf = np.zeros((len(ids), F))
+    support = np.zeros((len(ids), F, num_joints))
     for f, frame in enumerate(estimates):
         for e in frame:
             joints[row[e.track_id], f] = e.joints
             present[row[e.track_id], f] = True
             conf[row[e.track_id], f] = e.confidence
-    return TrackedSequence(np.array(ids, dtype=np.int64), joints, present, conf)
+            support[row[e.track_id], f] = e.support
+    return TrackedSequence(np.array(ids, dtype=np.int64), joints, present, conf, support)
 
 
 def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig(), skeleton: str | None = None,
                  bone_lengths: dict[int, np.ndarray] | None = None) -> TrackedSequence:
-    """Fill short gaps (the person becomes present there), smooth each track over time, fix bone lengths.
+    """Fill short gaps (the person becomes present there), smooth each track over time, fix bone lengths,
+    fill the joints left unknown (`config.complete`, with a known skeleton) and rate every joint.
 
     Args:
         skeleton: the joints' skeleton ("body25", "coco17"); bones are only fixed when it is given.
@@ -75,7 +84,13 @@ def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()
         if filled.any():
             conf[t, filled] = np.interp(np.nonzero(filled)[0], np.nonzero(seq.present[t])[0],
                                         seq.confidence[t, seq.present[t]])
-    return TrackedSequence(seq.track_ids.copy(), joints, present, conf)
+    support = seq.joint_confidence if seq.joint_confidence is not None else np.zeros(joints.shape[:3])
+    measured = np.isfinite(seq.joints).all(-1) & np.isfinite(joints).all(-1)
+    joint_conf = joint_confidence(joints, np.where(measured, support, 0.0))
+    if config.complete and skeleton in LIMB_CHAINS:
+        for t in range(len(joints)):
+            joints[t], joint_conf[t] = complete_track(joints[t], joint_conf[t], present[t], skeleton)
+    return TrackedSequence(seq.track_ids.copy(), joints, present, conf, joint_conf)
 
 
 def reconstruct(geometry: ViewGeometry, frames: list[list[np.ndarray]], num_joints: int,
