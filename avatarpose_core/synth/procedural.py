@@ -1,5 +1,6 @@
 """Procedural close-contact motions (hug, arm over shoulder, dance hold) for 2 people, plus up to two
-bystanders standing or walking near by.
+bystanders standing or walking near by, or (`group=True`) a close group of 3 to 5: a second touching pair
+next to the first and, for an odd count, someone standing right beside them.
 
 Each person's pose is explicit SMPL joint rotations (arms hanging, knees soft, ...); where two people
 touch, the touching arms are placed by a small inverse-kinematics fit (torch Adam over collar, shoulder
@@ -43,6 +44,8 @@ class ProceduralConfig:
     penetration_tolerance_m: float = 0.015
     bystander_radius_m: tuple[float, float] = (1.6, 2.4)
     walk_speed_mps: float = 0.9
+    group_pair_distance_m: tuple[float, float] = (0.9, 1.05)   # between the two pairs' centres
+    group_bystander_m: tuple[float, float] = (0.7, 0.85)       # the odd one out, from the first pair's centre
 
 
 class _Scene:
@@ -255,12 +258,59 @@ def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(cKDTree(b).query(a, k=1)[0].min())
 
 
+def _swaying_pair(scene: _Scene, key: np.ndarray, headings: np.ndarray, pelvis: np.ndarray, phase: np.ndarray,
+                  turn: np.ndarray, config: ProceduralConfig, centre=(0.0, 0.0), heading: float = 0.0
+                  ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Poses (T, 24, 3) and translations (T, 3) of a touching pair turning together about its centre,
+    the pair's layout turned by `heading` and put at `centre` (world xy)."""
+    all_poses, all_transl = [], []
+    for i in range(2):
+        poses = sway(key[i], phase, config.spine_sway_deg, offset=np.pi * i)
+        angle = heading + turn
+        xy = np.stack([[centre[0] + np.cos(a) * pelvis[i, 0] - np.sin(a) * pelvis[i, 1],
+                        centre[1] + np.sin(a) * pelvis[i, 0] + np.cos(a) * pelvis[i, 1]] for a in angle])
+        poses[:, 0] = [global_orient(headings[i] + a) for a in angle]
+        all_poses.append(poses)
+        all_transl.append(np.stack([scene.transl(i, p) for p in xy]))
+    return all_poses, all_transl
+
+
+def _group(model, betas: np.ndarray, name: str, people: int, t: np.ndarray, rng: np.random.Generator,
+           config: ProceduralConfig, first: tuple[list, list]) -> tuple[list, list]:
+    """The first pair's poses and translations extended to a close group of `people` (3 to 5): a second
+    pair of the same motion beside the first (4, 5), someone standing beside them facing in (3, 5)."""
+    poses, transl = list(first[0]), list(first[1])
+    side = rng.uniform(0, 2 * np.pi)
+    if people >= 4:
+        sub = _Scene(model, betas[2:4])
+        key, headings, pelvis = _pair_layout(name, sub, rng, config.ik_iterations)
+        d = rng.uniform(*config.group_pair_distance_m)
+        centre = d * np.array([np.cos(side), np.sin(side)])
+        phase = 2 * np.pi * t / 3.0 + rng.uniform(0, 2 * np.pi)
+        turn = np.deg2rad(config.sway_deg) * np.sin(phase)
+        p, tr = _swaying_pair(sub, key, headings, pelvis, phase, turn, config, centre, rng.uniform(0, 2 * np.pi))
+        poses += p
+        transl += tr
+    if people % 2 == 1:
+        lone = _Scene(model, betas[people - 1:people])
+        angle = side + np.pi + rng.uniform(-0.4, 0.4)       # opposite the second pair
+        r = rng.uniform(*config.group_bystander_m)
+        pose = sway(standing_pose(rng), 2 * np.pi * t / 3.0, 1.5, rng.uniform(0, 2 * np.pi))
+        pose[:, 0] = global_orient(angle + np.pi + rng.normal(0, 0.3))
+        poses.append(pose)
+        transl.append(np.repeat(lone.transl(0, r * np.array([np.cos(angle), np.sin(angle)]))[None], len(t), 0))
+    return poses, transl
+
+
 def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: float = 30.0, seed: int = 0,
-                      body_model=None, config: ProceduralConfig = ProceduralConfig()) -> Motion:
+                      body_model=None, config: ProceduralConfig = ProceduralConfig(), group: bool = False) -> Motion:
     """A short close-contact motion `name` (one of PROCEDURAL_MOTIONS) of 2 people plus bystanders.
 
     Args:
-        people: 2 to 4; people beyond the touching pair stand or walk 1.6-2.4 m away.
+        people: 2 to 4; people beyond the touching pair stand or walk 1.6-2.4 m away. With `group`, 2 to
+            5 in a close group: a second touching pair about 1 m from the first, and for an odd count one
+            more person standing 0.7-0.85 m from the first pair's centre (all pushed apart where their
+            meshes would cut into each other).
         frames, fps: length and rate; seed: betas, bystanders and small pose variations.
     Returns:
         Motion whose `info` holds the measured interpenetration (max over frames, metres) and the
@@ -268,8 +318,8 @@ def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: floa
     """
     if name not in PROCEDURAL_MOTIONS:
         raise MotionError(f"unknown procedural motion {name!r}; choose from {', '.join(PROCEDURAL_MOTIONS)}")
-    if not 2 <= people <= 4:
-        raise MotionError(f"procedural motion {name!r}: people must be 2 to 4, got {people}")
+    if not 2 <= people <= (5 if group else 4):
+        raise MotionError(f"procedural motion {name!r}: people must be 2 to {5 if group else 4}, got {people}")
     if frames < 1 or not fps > 0:
         raise MotionError(f"procedural motion {name!r}: needs frames >= 1 and fps > 0")
     model = resolve_body_model(body_model)
@@ -280,19 +330,15 @@ def procedural_motion(name: str, *, people: int = 2, frames: int = 16, fps: floa
     t = np.arange(frames) / fps
     phase = 2 * np.pi * t / 3.0 + rng.uniform(0, 2 * np.pi)  # a 3 s sway
     turn = np.deg2rad(config.sway_deg) * np.sin(phase)  # the pair turning together about its centre
-    all_poses, all_transl = [], []
-    for i in range(2):
-        poses = sway(key[i], phase, config.spine_sway_deg, offset=np.pi * i)
-        xy = np.stack([[np.cos(a) * pelvis[i, 0] - np.sin(a) * pelvis[i, 1],
-                        np.sin(a) * pelvis[i, 0] + np.cos(a) * pelvis[i, 1]] for a in turn])
-        poses[:, 0] = [global_orient(headings[i] + a) for a in turn]
-        all_poses.append(poses)
-        all_transl.append(np.stack([scene.transl(i, p) for p in xy]))
-    base = rng.uniform(0, 2 * np.pi)
-    for i in range(2, people):
-        poses, transl = _bystander(scene, i, base + (i - 1) * 2 * np.pi / 3, t, rng, config)
-        all_poses.append(poses)
-        all_transl.append(transl)
+    all_poses, all_transl = _swaying_pair(scene, key, headings, pelvis, phase, turn, config)
+    if group:
+        all_poses, all_transl = _group(model, betas, name, people, t, rng, config, (all_poses, all_transl))
+    else:
+        base = rng.uniform(0, 2 * np.pi)
+        for i in range(2, people):
+            poses, transl = _bystander(scene, i, base + (i - 1) * 2 * np.pi / 3, t, rng, config)
+            all_poses.append(poses)
+            all_transl.append(transl)
     motion = Motion([PersonMotion(betas[i], p[:, 0], p[:, 1:].reshape(frames, 69), tr)
                      for i, (p, tr) in enumerate(zip(all_poses, all_transl))], fps, name, "procedural")
     return _settle(motion, model, config)

@@ -62,6 +62,9 @@ class SceneConfig:
             hips); 0 renders the bare body mesh. Ground truth and detector keypoints stay the body's.
         subdivide: render each person's mesh once midpoint-subdivided (4x the triangles; with clothing the
             finer surface is displaced too, so it is tessellated unlike the fitted body model).
+        group: procedural motions only: the people beyond the touching pair form a close group with it
+            (a second touching pair, someone standing right beside them; 2 to 5 people) instead of
+            bystanders 1.6-2.4 m away (`synth.procedural`).
         seed: seeds cameras, appearance, detector and mask noise (and procedural motions).
     """
 
@@ -81,6 +84,7 @@ class SceneConfig:
     clothing: float = 0.0
     subdivide: bool = False
     seed: int = 0
+    group: bool = False
 
     def validate(self) -> None:
         for name in ("people", "cameras", "frames", "width", "height"):
@@ -195,7 +199,7 @@ def load_motion(config: SceneConfig, body_model):
         raise SynthError(f"SceneConfig.motion: give BVH files or one procedural name, got {config.motion}")
     from avatarpose_core.synth.motion import procedural_motion
     return procedural_motion(config.motion[0], people=config.people, frames=config.frames, fps=config.fps,
-                             seed=config.seed, body_model=body_model)
+                             seed=config.seed, body_model=body_model, group=config.group)
 
 
 @dataclass(frozen=True)
