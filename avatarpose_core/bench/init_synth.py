@@ -8,7 +8,13 @@ set (millimetres): MPJPE over Hungarian-matched people, per-limb PCP (body limbs
 are left out), AP@50, recall, PCK@50 mm; the SMPL fits also by the volume their people's meshes share
 (cm^3 per frame, `metrics.people_shared_volume`).
 
-    python -m avatarpose_core.bench.init_synth [--frames 16] [--cameras 4] [--scenes hug,18_01.bvh+19_01.bvh,...]
+Then three tables (`bench.init_synth_tables`): recall, MPJPE, PCP, tracks and ID switches by camera count
+(2, 3, 4, 8 cameras, subsets of one 8-camera ring, on the `--camera-scenes`), MPJPE when one of four
+cameras is lost mid-run (ratio to all four), and by people count (close groups of 3, 4, 5 on the
+`--people-scenes`). `--quick` runs 8 frames of one scene per table; `--tables` picks what runs.
+
+    python -m avatarpose_core.bench.init_synth [--quick] [--tables scenes,cameras,people] [--frames 16]
+        [--cameras 4] [--scenes hug,18_01.bvh+19_01.bvh,...] [--camera-scenes ...] [--people-scenes ...]
 """
 from __future__ import annotations
 
@@ -21,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from avatarpose_core.bench import init_synth_tables as tables
 from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
 from avatarpose_core.metrics import evaluate_frames, people_shared_volume
@@ -79,6 +86,9 @@ CMU_DIR = SHARED_DATA / "cmu_interaction"
 
 CMU_PAIRS = "18_01.bvh+19_01.bvh,20_11.bvh+21_11.bvh,22_01.bvh+23_01.bvh"
 DEFAULT_SCENES = "hug,arm_over_shoulder,dance_hold" + (f",{CMU_PAIRS}" if CMU_DIR.is_dir() else "")
+CAMERA_SCENES = "hug,dance_hold" + (",18_01.bvh+19_01.bvh" if CMU_DIR.is_dir() else "")
+PEOPLE_SCENES = "hug,dance_hold"
+TABLES = ("scenes", "cameras", "people")
 
 
 def scene_motion(scene: str) -> tuple[str, ...]:
@@ -102,20 +112,71 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--cameras", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest for these sizes)")
+    parser.add_argument("--tables", default=",".join(TABLES), help=f"comma-separated, of {', '.join(TABLES)}")
+    parser.add_argument("--camera-scenes", default=CAMERA_SCENES, help="scenes of the camera-count table")
+    parser.add_argument("--people-scenes", default=PEOPLE_SCENES,
+                        help="procedural motions of the people-count table (close groups of 3, 4, 5)")
+    parser.add_argument("--quick", action="store_true", help="8 frames, the first scene of each list only")
     args = parser.parse_args(argv)
+    tables = args.tables.split(",")
+    if set(tables) - set(TABLES):
+        parser.error(f"--tables: unknown {sorted(set(tables) - set(TABLES))}; choose from {', '.join(TABLES)}")
+    lists = [a.split(",") for a in (args.scenes, args.camera_scenes, args.people_scenes)]
+    frames = args.frames
+    if args.quick:
+        lists, frames = [x[:1] for x in lists], min(frames, 8)
+    scenes, camera_scenes, people_scenes = lists
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(args.threads)
     from avatarpose_core.synth.scene import SceneConfig
     body_model = load_body_model()
-    results = [run_scene(SceneConfig(people=args.people, cameras=args.cameras, frames=args.frames,
-                                      motion=scene_motion(scene), seed=args.seed), body_model)
-               for scene in args.scenes.split(",")]
-    summary = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
-                      for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "penetration_cm3") if k in results[0][name]}
-               for name in VARIANTS}
-    out = {"benchmark": "init_synth", "scenes": results, "mean": summary}
+    start = time.perf_counter()
+    out: dict = {"benchmark": "init_synth", "frames": frames}
+    if "scenes" in tables:
+        results = [run_scene(SceneConfig(people=args.people, cameras=args.cameras, frames=frames,
+                                          motion=scene_motion(scene), seed=args.seed), body_model)
+                   for scene in scenes]
+        out["scenes"] = results
+        out["mean"] = {name: {k: round(float(np.mean([r[name][k] for r in results])), 3)
+                              for k in ("mpjpe", "pcp", "ap@50", "recall", "pck@50", "penetration_cm3")
+                              if k in results[0][name]} for name in VARIANTS}
+    if "cameras" in tables:
+        out.update(camera_table(camera_scenes, frames, args.seed, body_model))
+    if "people" in tables:
+        out["people_count"] = people_table(people_scenes, frames, args.seed, body_model)
+    out["seconds"] = round(time.perf_counter() - start, 1)
     print(json.dumps(out))
     return out
+
+
+def camera_table(scenes: list[str], frames: int, seed: int, body_model) -> dict:
+    """The camera-count table and the camera-loss figures, averaged over `scenes`."""
+    from avatarpose_core.synth.scene import SceneConfig, load_motion
+    counts, losses = [], []
+    for scene in scenes:
+        config = SceneConfig(people=2, cameras=8, frames=frames, motion=scene_motion(scene), seed=seed)
+        c, loss = tables.camera_tables(config, body_model, load_motion(config, body_model))
+        counts.append(c)
+        losses.append(loss)
+    count_table = {str(n): tables.mean_rows([c[n] for c in counts]) for n in tables.RIGS}
+    loss_table = {v: {k: round(float(np.mean([l[v][k] for l in losses])), 3)
+                      for k in losses[0][v] if k.startswith(("ratio", "mpjpe_all", "mpjpe_after_all"))}
+                  for v in tables.TABLE_VARIANTS}
+    for v in tables.TABLE_VARIANTS:
+        loss_table[v]["ratio_max_over_scenes"] = max(l[v]["ratio_max"] for l in losses)
+    return {"camera_count": {"scenes": scenes, "rows": count_table, "per_scene": counts},
+            "camera_loss": {"scenes": scenes, "summary": loss_table, "per_scene": losses}}
+
+
+def people_table(scenes: list[str], frames: int, seed: int, body_model) -> dict:
+    """The people-count table: close groups of 3, 4 and 5 people, averaged over `scenes`."""
+    from avatarpose_core.synth.scene import SceneConfig
+    rows = {}
+    for n in (3, 4, 5):
+        per_scene = [tables.people_row(SceneConfig(people=n, cameras=4, frames=frames, motion=(scene,),
+                                                   seed=seed, group=True), body_model) for scene in scenes]
+        rows[str(n)] = tables.mean_rows(per_scene)
+    return {"scenes": scenes, "rows": rows}
 
 
 if __name__ == "__main__":
