@@ -78,14 +78,16 @@ def joint_confidence(joints: np.ndarray, support: np.ndarray) -> np.ndarray:
 
 
 def _torso_rotations(x: np.ndarray, template: np.ndarray, skeleton: str) -> np.ndarray:
-    """(F, 3, 3) template -> person rotations about z (people stand), from the torso joints' floor-plane
-    layout (2D Procrustes); frames with fewer than three torso joints take the nearest frame's."""
-    torso = list(_TORSO[skeleton])
-    known = np.isfinite(x[:, torso]).all(-1)                           # (F, T)
-    src = template[torso, :2]
+    """(F, 3, 3) template -> person rotations about z (people stand), from the floor-plane layout of the
+    torso joints (2D Procrustes), of all known joints where fewer than two torso joints are known; frames
+    with no heading take the nearest frame's."""
+    torso = np.zeros(x.shape[1], dtype=bool)
+    torso[list(_TORSO[skeleton])] = True
+    known = np.isfinite(x).all(-1)                                     # (F, J)
     angle = np.full(len(x), np.nan)
-    for f in np.nonzero(known.sum(-1) >= 3)[0]:
-        a, b = src[known[f]], x[f, torso][known[f], :2]
+    for f in np.nonzero(known.sum(-1) >= 2)[0]:
+        use = known[f] & torso if (known[f] & torso).sum() >= 2 else known[f]
+        a, b = template[use, :2], x[f, use, :2]
         a, b = a - a.mean(0), b - b.mean(0)
         cross = np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
         dot = np.sum(a * b)
@@ -128,9 +130,14 @@ def complete_track(x: np.ndarray, conf: np.ndarray, present: np.ndarray, skeleto
     ratios = ratios[np.isfinite(ratios)]
     scale = float(np.clip(np.median(ratios), 0.6, 1.4)) if len(ratios) else 1.0
     root = _ROOTS[skeleton]
-    for f in rows:                                      # a frame without its root: from the nearest known joint
-        if not known0[f, root]:
-            k = np.nonzero(known0[f])[0][0]
+    for f in rows[~known0[rows, root]]:                 # no root: from the known joint nearest it in the tree
+        k = next(j for j in order if known0[f, j])
+        both = np.nonzero(known0[:, root] & known0[:, k])[0]
+        if len(both):
+            g = both[np.abs(both - f).argmin()]
+            x[f, root] = x[f, k] + R[f] @ R[g].T @ (x[g, root] - x[g, k])
+            conf[f, root] = JOINT_CONFIDENCE["temporal"]
+        else:
             x[f, root] = x[f, k] + R[f] @ (template[root] - template[k]) * scale
             conf[f, root] = JOINT_CONFIDENCE["skeleton"]
     for j in order:
