@@ -191,7 +191,8 @@ class Initialiser:
             if not rows:
                 continue
             X = seq.joints[rows]
-            W = (np.isfinite(X).all(-1) & (seq.joint_confidence[rows] > FILLED_MAX)).astype(np.float64)
+            C = seq.joint_confidence[rows]
+            W = np.where(np.isfinite(X).all(-1) & (C > FILLED_MAX), C, 0.0)
             betas = np.stack([self.betas[int(seq.track_ids[t])] for t in rows]) if fixed else None
             cfg = replace(self.config.smpl_fit, fit_shape=False) if fixed else self.config.smpl_fit
             fit = fit_smpl_to_joints(self.body_model, X, W, self.skeleton, cfg, betas=betas)

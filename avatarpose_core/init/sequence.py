@@ -8,7 +8,7 @@ import numpy as np
 from avatarpose_core.init.association import ViewGeometry
 from avatarpose_core.init.completion import complete_track, joint_confidence
 from avatarpose_core.init.skeletons import LIMB_CHAINS
-from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth
+from avatarpose_core.init.temporal import constant_bone_lengths, fill_gaps, smooth, temporal_outliers
 from avatarpose_core.init.tracking import MultiPersonTracker, PersonEstimate, TrackerConfig
 
 
@@ -18,6 +18,8 @@ class TemporalConfig:
     the skeleton is known) each track's arm and leg bones get constant lengths and, with `complete`, the
     joints still unknown in a frame where the person is present are filled (`init.completion`)."""
     max_gap: int = 10
+    outlier_radius: int = 2            # frames either side of the temporal median a joint is checked against
+    outlier_threshold: float = 0.10     # metres from it that make a joint an outlier (0: no check)
     sigma: float = 1.0
     constant_bones: bool = True
     complete: bool = True
@@ -69,8 +71,12 @@ def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()
         bone_lengths: track id -> known limb lengths (`LIMB_CHAINS` order); updated in place with the
             lengths of new tracks, so that a caller can keep them across windows.
     """
-    joints = np.stack([smooth(fill_gaps(x, config.max_gap), config.sigma) for x in seq.joints]) \
-        if len(seq.joints) else seq.joints.copy()
+    raw = seq.joints.copy()
+    if config.outlier_threshold > 0:
+        for x in raw:
+            x[temporal_outliers(x, config.outlier_radius, config.outlier_threshold)] = np.nan
+    joints = np.stack([smooth(fill_gaps(x, config.max_gap), config.sigma) for x in raw]) \
+        if len(raw) else raw
     if config.constant_bones and skeleton in LIMB_CHAINS:
         known = bone_lengths if bone_lengths is not None else {}
         for t, tid in enumerate(seq.track_ids):
@@ -85,7 +91,7 @@ def clean_tracks(seq: TrackedSequence, config: TemporalConfig = TemporalConfig()
             conf[t, filled] = np.interp(np.nonzero(filled)[0], np.nonzero(seq.present[t])[0],
                                         seq.confidence[t, seq.present[t]])
     support = seq.joint_confidence if seq.joint_confidence is not None else np.zeros(joints.shape[:3])
-    measured = np.isfinite(seq.joints).all(-1) & np.isfinite(joints).all(-1)
+    measured = np.isfinite(raw).all(-1) & np.isfinite(joints).all(-1)
     joint_conf = joint_confidence(joints, np.where(measured, support, 0.0))
     if config.complete and skeleton in LIMB_CHAINS:
         for t in range(len(joints)):

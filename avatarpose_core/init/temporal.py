@@ -29,6 +29,30 @@ def fill_gaps(x: np.ndarray, max_gap: int) -> np.ndarray:
     return flat.reshape(x.shape)
 
 
+def temporal_outliers(x: np.ndarray, radius: int, threshold: float) -> np.ndarray:
+    """(F, J) True where a joint is further than `threshold` (m) from its median over the frames within
+    `radius` (at least three of them known): a one-off wrong detection the views could not outvote.
+
+    Args:
+        x: (F, J, 3) one track's joints, NaN where unknown.
+    """
+    F = len(x)
+    out = np.zeros(x.shape[:2], dtype=bool)
+    if F < 3 or radius < 1:
+        return out
+    pad = np.pad(x, [(radius, radius), (0, 0), (0, 0)], constant_values=np.nan)
+    windows = np.stack([pad[o:o + F] for o in range(2 * radius + 1)])          # (W, F, J, 3)
+    count = np.isfinite(windows).all(-1).sum(0)                                   # (F, J)
+    ordered = np.sort(windows, axis=0)                                            # NaN last
+    lo = np.maximum(count - 1, 0) // 2
+    hi = count // 2
+    pick = lambda k: np.take_along_axis(ordered, np.broadcast_to(k[None, ..., None], (1,) + x.shape), 0)[0]  # noqa: E731
+    med = 0.5 * (pick(lo) + pick(hi))
+    with np.errstate(invalid="ignore"):
+        dist = np.linalg.norm(x - med, axis=-1)
+    return (count >= 3) & (dist > threshold)
+
+
 def smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian smoothing over frames that ignores NaNs (normalised convolution); NaNs stay NaN.
 

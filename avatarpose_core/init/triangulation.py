@@ -4,7 +4,10 @@ All functions take undistorted pixel coordinates (`Camera.undistort_points`) and
 projection matrices. Outlier views are rejected per point by exhaustive RANSAC over view pairs (with five
 views, ten hypotheses): the pair whose triangulation has the largest confidence-weighted inlier set wins,
 and the point is re-triangulated from its inliers. Distances are judged in metres at the point's depth
-(pixel error x depth / focal length), so one threshold suits every camera and resolution.
+(pixel error x depth / focal length), so one threshold suits every camera and resolution. Two views whose
+rays meet at the point at a small angle (`min_parallax_deg`: opposite cameras with the point near their
+baseline, or cameras side by side) fix it only across the rays, not along them, so such a pair makes no
+hypothesis and a point seen only by such pairs stays untriangulated.
 """
 from __future__ import annotations
 
@@ -56,6 +59,7 @@ class TriangulationConfig:
     min_weight: float = 0.05         # detections below this confidence are ignored
     prior_radius: float = 0.25       # hypotheses near the point's prior (e.g. its last position) ...
     prior_vote: float = 0.5          # ... get up to this much extra support, falling to 0 at the radius
+    min_parallax_deg: float = 10.0   # rays of a pair must meet at least this far from parallel (0: no check)
 
 
 @dataclass
@@ -66,6 +70,21 @@ class Triangulation:
     inliers: np.ndarray
     error: np.ndarray
     support: np.ndarray
+
+
+def camera_centres(P: np.ndarray) -> np.ndarray:
+    """(V, 3) centres of cameras with projection matrices P (V, 3, 4)."""
+    return -np.linalg.solve(P[:, :, :3], P[:, :, 3:])[..., 0]
+
+
+def pair_parallax_sin(centres: np.ndarray, X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|sin| of the angle at points X (..., 3) between the rays from camera centres a and b (index arrays
+    broadcast against X's leading dims)."""
+    da = X - centres[a]
+    db = X - centres[b]
+    cross = np.linalg.norm(np.cross(da, db), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return cross / (np.linalg.norm(da, axis=-1) * np.linalg.norm(db, axis=-1))
 
 
 def metric_reprojection_error(P: np.ndarray, focal: np.ndarray, X: np.ndarray, uv: np.ndarray
@@ -106,6 +125,11 @@ def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.n
         d = np.linalg.norm(Xc - prior[:, None], axis=-1)
         vote = config.prior_vote * np.clip(1.0 - d / config.prior_radius, 0.0, 1.0)
         score = score + np.where(np.isfinite(vote) & (score > 0), vote, 0.0)
+    min_sin = np.sin(np.deg2rad(config.min_parallax_deg))
+    if min_sin > 0:
+        centres = camera_centres(P)
+        steep = pair_parallax_sin(centres, Xc, pairs[None, :, 0], pairs[None, :, 1]) >= min_sin   # (N, C)
+        score = np.where(steep, score, -1.0)
     score = np.where(np.isfinite(Xc).all(-1), score, -1.0)
     best = np.argmax(score, axis=1)
     rows = np.arange(N)
@@ -114,7 +138,13 @@ def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.n
     err_f, depth_f = metric_reprojection_error(P, focal, X, uv)
     # the refit may move a point off an inlier; keep the set consistent with the final point
     inliers &= (err_f < 1.5 * config.inlier_threshold) & (depth_f > 0)
-    X = np.where((inliers.sum(-1) >= 2)[:, None], X, np.nan)
+    enough = inliers.sum(-1) >= 2
+    if min_sin > 0:                    # the final inliers must still hold a pair with enough parallax
+        ok = np.where(inliers[:, pairs[:, 0]] & inliers[:, pairs[:, 1]],
+                      pair_parallax_sin(centres, X[:, None], pairs[None, :, 0], pairs[None, :, 1]), 0.0)
+        enough &= np.nan_to_num(ok).max(-1) >= min_sin
+        inliers &= enough[:, None]
+    X = np.where(enough[:, None], X, np.nan)
     with np.errstate(invalid="ignore"):
         mean_err = np.where(inliers, err_f, 0.0).sum(-1) / np.maximum(inliers.sum(-1), 1)
     return Triangulation(points=X, inliers=inliers, error=np.where(inliers.any(-1), mean_err, np.nan),
