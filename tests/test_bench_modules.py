@@ -16,7 +16,8 @@ MODULES = sorted(m.name for m in pkgutil.iter_modules(bench.__path__))
 
 #: The smallest configuration of each benchmark ("{tmp}": a temporary folder).
 SMALLEST = {
-    "init_synth": ["--scenes", "hug", "--frames", "4", "--cameras", "3"],
+    "init_synth": ["--scenes", "hug", "--frames", "4", "--cameras", "3", "--camera-scenes", "hug",
+                   "--people-scenes", "hug", "--people-counts", "3"],
     "hashgrid": ["--configs", "cpu_8_levels", "--batch", "1024", "--repeats", "2"],
     "synth_speed": ["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1", "--motion",
                     "arm_over_shoulder"],
@@ -54,10 +55,20 @@ def run_bench(capsys, tmp_path):
 
 
 def test_init_synth(run_bench):
-    (scene,) = run_bench("init_synth")["scenes"]
+    result = run_bench("init_synth")
+    (scene,) = result["scenes"]
     assert scene["motion"] == "hug" and scene["cameras"] == 3 and scene["frames"] == 4
     for variant in ("triangulated", "smpl_fit_3d", "smpl_fit_2d"):
         assert 0 < scene[variant]["mpjpe"] < 150 and scene[variant]["pcp"] > 50, (variant, scene[variant])
+    rows = result["camera_count"]["rows"]
+    assert sorted(rows, key=int) == ["2", "3", "4", "8"]
+    for n, row in rows.items():
+        for variant in ("triangulated", "smpl_fit_3d"):
+            assert row[variant]["recall"] == 1.0 and 0 < row[variant]["mpjpe"] < 150, (n, variant, row[variant])
+            assert row[variant]["nan_joints"] == 0
+    assert 0.8 < result["camera_loss"]["summary"]["smpl_fit_3d"]["ratio_mean"] < 2.0
+    (people,) = result["people_count"]["rows"].items()
+    assert people[0] == "3" and people[1]["smpl_fit_3d"]["recall"] > 0.9 and people[1]["smpl_fit_3d"]["tracks"] >= 3
 
 
 def test_hashgrid(run_bench):

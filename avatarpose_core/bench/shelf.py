@@ -43,7 +43,6 @@ import numpy as np
 
 from avatarpose_core.cameras import read_4da_calibration
 from avatarpose_core.init.association import ViewGeometry
-from avatarpose_core.init.completion import FILLED_MAX
 from avatarpose_core.init.openpose import AssemblyConfig, DetectionFrame, assemble_people, read_detections
 from avatarpose_core.init.sequence import TemporalConfig, TrackedSequence, clean_tracks, collect_tracks
 from avatarpose_core.init.skeletons import HEAD_RULES, to_shelf14
@@ -108,8 +107,8 @@ def smpl_fitted(seq: TrackedSequence, window: int = 30) -> TrackedSequence:
         if len(rows) == 0:
             continue
         X = seq.joints[rows, frames]
-        W = np.isfinite(X).all(-1) & (seq.joint_confidence[rows, frames] > FILLED_MAX)   # filled joints: the fit's
-        fit = fit_smpl_to_joints(model, X, W.astype(np.float64), "body25")
+        W = np.where(np.isfinite(X).all(-1), seq.joint_confidence[rows, frames], 0.0)   # filled joints: low
+        fit = fit_smpl_to_joints(model, X, W, "body25")
         joints[rows, frames] = np.where(seq.present[rows, frames][..., None, None], fit.joints, np.nan)
     return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence, seq.joint_confidence)
 

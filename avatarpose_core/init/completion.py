@@ -12,8 +12,9 @@ trusted source first:
 
 The per-joint confidence says where a joint came from (`JOINT_CONFIDENCE`): triangulated in this frame
 (0.5-1 by its summed inlier detection score), known without a measurement in this frame (held by the
-tracker, interpolated over a short gap), or filled here. The SMPL fit ignores the filled joints (weight 0)
-and puts the body model's joints there instead; they keep their low confidence.
+tracker, interpolated over a short gap), or filled here. The SMPL fit weights every joint by its
+confidence, so a filled joint only nudges the body model (which, left alone, would hold an unseen arm out
+in its T-pose); published, the filled joints keep their low confidence.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from avatarpose_core.body import get_joint_set
 
 #: Confidence of a joint by where its position came from (a measured joint: 0.5 + 0.25 * min(support, 2)).
 JOINT_CONFIDENCE = {"known": 0.4, "temporal": 0.25, "skeleton": 0.1}
-#: Joints filled here have a confidence at most this; the SMPL fit gives them no weight.
+#: Joints filled here have a confidence at most this.
 FILLED_MAX = JOINT_CONFIDENCE["temporal"]
 
 #: A standing person facing +y (right at +x), feet on the floor, metres: BODY_25 order.

@@ -23,7 +23,6 @@ from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.cameras.camera import Camera
 from avatarpose_core.capture.frames import MultiViewFrame
 from avatarpose_core.init.association import ViewGeometry, anchor_costs
-from avatarpose_core.init.completion import FILLED_MAX
 from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.fit2d import Fit2DConfig, fit_smpl_to_2d
 from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks
@@ -200,7 +199,7 @@ class Initialiser:
                 continue
             X = seq.joints[rows]
             C = seq.joint_confidence[rows]
-            W = np.where(np.isfinite(X).all(-1) & (C > FILLED_MAX), C, 0.0)
+            W = np.where(np.isfinite(X).all(-1), C, 0.0)
             betas = np.stack([self.betas[int(seq.track_ids[t])] for t in rows]) if fixed else None
             cfg = replace(self.config.smpl_fit, fit_shape=False) if fixed else self.config.smpl_fit
             fit = fit_smpl_to_joints(self.body_model, X, W, self.skeleton, cfg, betas=betas)
