@@ -2,7 +2,8 @@
 
 Modules: `openpose` (4DA BODY_25 detection files, PAF assembly), `triangulation` (weighted DLT, RANSAC over
 view pairs), `association` (cross-view matching), `tracking` (per-frame tracker with persistent ids),
-`temporal` and `sequence` (gap filling, smoothing), `skeletons` (Shelf-14 conversion), `smpl_fit` and
+`temporal` and `sequence` (gap filling, smoothing), `completion` (every joint of a present person filled,
+with a per-joint confidence), `skeletons` (Shelf-14 conversion), `smpl_fit` and
 `fit2d` (SMPL to 3D joints / to 2D keypoints), `initialiser` (the stage as one object).
 
 `InitConfig` and `Initialiser` are imported on first use: they bring in torch and the body model, which
