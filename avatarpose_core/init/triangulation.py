@@ -77,14 +77,14 @@ def camera_centres(P: np.ndarray) -> np.ndarray:
     return -np.linalg.solve(P[:, :, :3], P[:, :, 3:])[..., 0]
 
 
-def pair_parallax_sin(centres: np.ndarray, X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """|sin| of the angle at points X (..., 3) between the rays from camera centres a and b (index arrays
-    broadcast against X's leading dims)."""
+def pair_parallax_sin2(centres: np.ndarray, X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sin^2 of the angle at points X (..., 3) between the rays from camera centres a and b (index arrays
+    broadcast against X's leading dims); NaN where X is."""
     da = X - centres[a]
     db = X - centres[b]
-    cross = np.linalg.norm(np.cross(da, db), axis=-1)
+    dot = (da * db).sum(-1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return cross / (np.linalg.norm(da, axis=-1) * np.linalg.norm(db, axis=-1))
+        return 1.0 - dot * dot / ((da * da).sum(-1) * (db * db).sum(-1))
 
 
 def metric_reprojection_error(P: np.ndarray, focal: np.ndarray, X: np.ndarray, uv: np.ndarray
@@ -125,10 +125,10 @@ def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.n
         d = np.linalg.norm(Xc - prior[:, None], axis=-1)
         vote = config.prior_vote * np.clip(1.0 - d / config.prior_radius, 0.0, 1.0)
         score = score + np.where(np.isfinite(vote) & (score > 0), vote, 0.0)
-    min_sin = np.sin(np.deg2rad(config.min_parallax_deg))
-    if min_sin > 0:
+    min_sin2 = np.sin(np.deg2rad(config.min_parallax_deg)) ** 2
+    if min_sin2 > 0:
         centres = camera_centres(P)
-        steep = pair_parallax_sin(centres, Xc, pairs[None, :, 0], pairs[None, :, 1]) >= min_sin   # (N, C)
+        steep = pair_parallax_sin2(centres, Xc, pairs[None, :, 0], pairs[None, :, 1]) >= min_sin2   # (N, C)
         score = np.where(steep, score, -1.0)
     score = np.where(np.isfinite(Xc).all(-1), score, -1.0)
     best = np.argmax(score, axis=1)
@@ -139,10 +139,10 @@ def triangulate_robust(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.n
     # the refit may move a point off an inlier; keep the set consistent with the final point
     inliers &= (err_f < 1.5 * config.inlier_threshold) & (depth_f > 0)
     enough = inliers.sum(-1) >= 2
-    if min_sin > 0:                    # the final inliers must still hold a pair with enough parallax
+    if min_sin2 > 0:                   # the final inliers must still hold a pair with enough parallax
         ok = np.where(inliers[:, pairs[:, 0]] & inliers[:, pairs[:, 1]],
-                      pair_parallax_sin(centres, X[:, None], pairs[None, :, 0], pairs[None, :, 1]), 0.0)
-        enough &= np.nan_to_num(ok).max(-1) >= min_sin
+                      pair_parallax_sin2(centres, X[:, None], pairs[None, :, 0], pairs[None, :, 1]), 0.0)
+        enough &= np.nan_to_num(ok).max(-1) >= min_sin2
         inliers &= enough[:, None]
     X = np.where(enough[:, None], X, np.nan)
     with np.errstate(invalid="ignore"):
