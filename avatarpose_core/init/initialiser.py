@@ -53,7 +53,8 @@ class InitConfig:
     # threads only wait on each other, and where other work shares the cores (a live node, a shared
     # machine) they made a 16-frame window's fit 10x slower than one thread (14.9 s against 1.4 s).
     torch_threads: int = 1
-    # With two or three cameras a track whose detections its (less accurate) last skeleton failed to claim
+    # With two or three cameras seeing people (in a window) a track whose detections its (less accurate) last
+    # skeleton failed to claim
     # comes back as a new cluster further off than with more views: one within this distance (mean joint
     # distance, m) joins the track instead of starting a duplicate (TrackerConfig.duplicate_distance).
     sparse_duplicate_distance: float = 0.35
@@ -96,6 +97,8 @@ class Initialiser:
         self.betas: dict[int, np.ndarray] = {}
         self.bone_lengths: dict[int, np.ndarray] = {}     # per track, kept across windows
         self._confidence_map: dict[str, np.ndarray] = {}  # output joint set -> nearest skeleton joint
+        t = config.tracker
+        self._sparse_tracker = replace(t, duplicate_distance=max(t.duplicate_distance, config.sparse_duplicate_distance))
         self._warned: set[str] = set()
 
     # --- input ------------------------------------------------------------------------------------
@@ -153,12 +156,12 @@ class Initialiser:
         J = SKELETON_JOINTS[self.skeleton]
         views = [[v if v.shape[1] == J else np.zeros((0, J, 3)) for v in vs] for vs in views]
         if self.tracker is None:
-            tracker = self.config.tracker
-            if len(self.names) <= 3:
-                tracker = replace(tracker, duplicate_distance=max(tracker.duplicate_distance,
-                                                                  self.config.sparse_duplicate_distance))
-            self.tracker = MultiPersonTracker(self.geometry, J, tracker)
-        estimates = [self.tracker.step(f.index, vs) for f, vs in zip(frames, views)]
+            self.tracker = MultiPersonTracker(self.geometry, J, self.config.tracker)
+        estimates = []
+        for f, vs in zip(frames, views):
+            # two or three cameras seeing people (a sparse rig, or one lost): the wider duplicate distance
+            self.tracker.config = self._sparse_tracker if sum(len(v) > 0 for v in vs) <= 3 else self.config.tracker
+            estimates.append(self.tracker.step(f.index, vs))
         seq = clean_tracks(collect_tracks(estimates, J), self.config.temporal, self.skeleton, self.bone_lengths)
         fits = self._fit(seq, views) if self.config.fit_smpl and len(seq.track_ids) else {}
         out = []
