@@ -47,6 +47,21 @@ def test_bystanders_stand_or_walk_near_by(model):
     assert motion.info["penetration_max_m"] <= TOLERANCE_M
 
 
+def test_a_close_group_of_five_is_two_touching_pairs_and_one_beside_them(model):
+    motion = procedural_motion("hug", people=5, frames=3, seed=1, body_model=model, group=True)
+    assert len(motion.people) == 5
+    verts = motion_vertices(motion, model)
+    assert penetration_per_frame(verts, model.faces.numpy()).max() <= TOLERANCE_M
+    for a, b in ((0, 1), (2, 3)):                      # both pairs in contact
+        assert max(cKDTree(verts[b, t]).query(verts[a, t])[0].min() for t in range(3)) < 0.01
+    pelvis = motion_joints(motion, model)[:, :, 0, :2]
+    first = pelvis[:2].mean(axis=0)
+    assert np.all(np.linalg.norm(pelvis[2:4].mean(axis=0) - first, axis=-1) < 1.3)
+    assert np.all(np.linalg.norm(pelvis[4] - first, axis=-1) < 1.0)
+    with pytest.raises(MotionError, match="2 to 5"):
+        procedural_motion("hug", people=6, body_model=model, group=True)
+
+
 def test_deterministic_and_seeded(model):
     a = procedural_motion("arm_over_shoulder", frames=2, seed=5, body_model=model)
     b = procedural_motion("arm_over_shoulder", frames=2, seed=5, body_model=model)
