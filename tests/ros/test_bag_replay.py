@@ -70,6 +70,9 @@ def test_transport_loses_nothing_against_the_core_initialiser(replay, sample_bag
         mine = ours[frame.stamp_ns]
         assert [p.track_id for p in mine.people] == [p.track_id for p in frame.people]
         np.testing.assert_allclose(mine.joints_array(), frame.joints_array(), atol=1e-9)
+        assert np.isfinite(mine.joints_array()).all()               # every joint filled ...
+        for got, sent in zip(mine.people, frame.people):            # ... and rated, on the wire as float32
+            np.testing.assert_allclose(got.joint_confidence, sent.joint_confidence, atol=1e-6)
     want = score_against_ground_truth(direct, truth, 1_000_000)
     read_back = score_against_ground_truth(list(ours.values()), truth, 1_000_000)
     assert read_back.mpjpe_m == pytest.approx(want.mpjpe_m, abs=1e-9)
