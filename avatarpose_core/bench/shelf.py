@@ -27,8 +27,8 @@ run and separately on frames 300-450 (where parameters are chosen) and 451-600 (
 under "ranges". `--frames A:B` (inclusive Shelf frame numbers) runs the pipeline on those frames only.
 
 `--out` writes `joints (K, 14, 3)` mm in Shelf joint order, `frame (K,)` Shelf frame index, `track (K,)`.
-A prediction's joints are NaN where that joint was not triangulated (a partly seen person): a scorer must
-skip or count them as wrong (ours counts them wrong), not average over them.
+Every joint of a prediction is filled: a joint no two views saw comes from the track's neighbouring frames
+or its skeleton (`init.completion`), so a partly seen person has no NaN joints.
 `--smpl-fit` also scores SMPL fitted to the tracks (windows of 30 frames; BODY_25 keypoints of the fit).
 """
 from __future__ import annotations
@@ -152,9 +152,10 @@ def smpl_fitted(seq: TrackedSequence, window: int = 30) -> TrackedSequence:
         if len(rows) == 0:
             continue
         X = seq.joints[rows, frames]
-        fit = fit_smpl_to_joints(model, X, np.isfinite(X).all(-1).astype(np.float64), "body25")
+        W = np.where(np.isfinite(X).all(-1), seq.joint_confidence[rows, frames], 0.0)   # filled joints: low
+        fit = fit_smpl_to_joints(model, X, W, "body25")
         joints[rows, frames] = np.where(seq.present[rows, frames][..., None, None], fit.joints, np.nan)
-    return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence)
+    return TrackedSequence(seq.track_ids, joints, seq.present, seq.confidence, seq.joint_confidence)
 
 
 def write_npz(path: Path, **arrays: np.ndarray) -> None:
