@@ -180,7 +180,7 @@ class Calibration:
             info = self._at(self.infos.get(name, []), None)
             tf_static = list(self.tf_static)
         if info is None:
-            return f"no CameraInfo received for camera {name!r}"
+            return f"no usable CameraInfo received for camera {name!r} (refused ones are named in the warnings)"
         if not tf_static:
             return "no /tf_static received yet"
         try:

@@ -227,8 +227,9 @@ def test_a_bag_whose_tf_static_misses_every_camera_ends_with_the_reason_not_a_cr
                   progress=False)
     assert run.error is None and run.published == 0
     assert run.pipeline.stats.uncalibrated_frames == 16
-    assert any(w.startswith("16 frames dropped: none of their cameras was calibrated") and "cam0_optical_frame" in w
-               for w in run.warnings)
+    # each CameraInfo is refused on arrival (its frame is not connected to the world), which the warnings name
+    assert any("cam0_optical_frame" in w and "is not connected to 'world'" in w for w in run.warnings)
+    assert any(w.startswith("16 frames dropped: none of their cameras was calibrated") for w in run.warnings)
     level, message, values = bag_diagnostics(run.output)[0]
     assert level == 1 and message.startswith("waiting for calibration") and values["active_cameras"] == ""
 
