@@ -16,7 +16,9 @@ MODULES = sorted(m.name for m in pkgutil.iter_modules(bench.__path__))
 
 #: The smallest configuration of each benchmark ("{tmp}": a temporary folder).
 SMALLEST = {
-    "init_synth": ["--scenes", "hug", "--frames", "4", "--cameras", "3", "--camera-scenes", "hug",
+    # 6 frames: longer than a track's confirmation (5 frames seen by 3 views; shorter runs publish only
+    # people that every view saw in every frame)
+    "init_synth": ["--scenes", "hug", "--frames", "6", "--cameras", "3", "--camera-scenes", "hug",
                    "--people-scenes", "hug", "--people-counts", "3"],
     "hashgrid": ["--configs", "cpu_8_levels", "--batch", "1024", "--repeats", "2"],
     "synth_speed": ["--cameras", "1", "--frames", "2", "--size", "64x48", "--repeats", "1", "--motion",
@@ -57,7 +59,7 @@ def run_bench(capsys, tmp_path):
 def test_init_synth(run_bench):
     result = run_bench("init_synth")
     (scene,) = result["scenes"]
-    assert scene["motion"] == "hug" and scene["cameras"] == 3 and scene["frames"] == 4
+    assert scene["motion"] == "hug" and scene["cameras"] == 3 and scene["frames"] == 6
     for variant in ("triangulated", "smpl_fit_3d", "smpl_fit_2d"):
         assert 0 < scene[variant]["mpjpe"] < 150 and scene[variant]["pcp"] > 50, (variant, scene[variant])
     rows = result["camera_count"]["rows"]

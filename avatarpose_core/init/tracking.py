@@ -98,6 +98,7 @@ class MultiPersonTracker:
         self.confirmed_ids: set[int] = set()
         self._next_id = 0
         self._detecting = 0
+        self.start_frame: int | None = None  # the first frame stepped: the stream's start
 
     def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
                      candidates: list[list[np.ndarray]] | None = None):
@@ -161,6 +162,7 @@ class MultiPersonTracker:
             the people seen or held this frame, with persistent track ids.
         """
         cfg = self.config
+        self.start_frame = frame if self.start_frame is None else self.start_frame
         self._detecting = sum(len(p) > 0 for p in views)     # views that detected anybody this frame
         taken = [np.zeros(len(p), dtype=bool) for p in views]
         clusters = [Cluster(track=t) for t in range(len(self.tracks))]
@@ -248,15 +250,18 @@ class MultiPersonTracker:
         """Ids to publish at the end of a window ending at `last_frame`: the confirmed tracks, and tentative
         ones that began too recently to be confirmed but were seen, in every frame since, by every camera that
         detected anybody (the evidence the latency allows: less time, so all views; clutter that a few views
-        agree on is not)."""
+        agree on is not), or, where they began with the stream (no track could be older), by `min_views`.
+        A tentative track published is confirmed from then on, so that a person does not blink out of the
+        output in the frame its youth ends."""
         icfg = self.config.identity
-        out = set(self.confirmed_ids)
         for track in self.tracks:
             span = last_frame - track.first_frame + 1
+            evidence = track.well_seen if track.first_frame == self.start_frame else track.fully_seen
             if not track.confirmed and track.last_frame == last_frame and span < icfg.min_frames \
-                    and track.fully_seen == span and plausible_bones(track.bones(), icfg):
-                out.add(track.track_id)
-        return out
+                    and evidence == span and plausible_bones(track.bones(), icfg):
+                track.confirmed = True
+                self.confirmed_ids.add(track.track_id)
+        return set(self.confirmed_ids)
 
     def _update(self, track: Track, frame: int, X: np.ndarray, views: int) -> None:
         measured = np.isfinite(X).all(-1)
