@@ -39,7 +39,7 @@ from avatarpose_core.body import get_joint_set, load_body_model
 from avatarpose_core.capture import MultiViewFrame
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
 from avatarpose_core.identity_metrics import identity_scores
-from avatarpose_core.metrics import evaluate_frames, match_people, people_shared_volume
+from avatarpose_core.metrics import evaluate_frames, people_shared_volume
 from avatarpose_core.shared_data import SHARED_DATA
 
 log = logging.getLogger(__name__)
@@ -102,22 +102,6 @@ RIGS = {2: (0, 2), 3: (0, 3, 5), 4: (0, 2, 4, 6), 8: tuple(range(8))}
 TABLE_VARIANTS = ("triangulated", "smpl_fit_3d")
 
 
-def id_switches(people_frames, gt_keypoints, threshold: float = 500.0) -> int:
-    """Times a GT person is matched to a different track id than at its previous matched frame."""
-    last: dict[int, int] = {}
-    switches = 0
-    for pf, gt in zip(people_frames, gt_keypoints):
-        if not len(pf):
-            continue
-        rows, cols, _ = match_people(pf.joints_array() * 1000.0, np.asarray(gt) * 1000.0, threshold)
-        for r, g in zip(rows, cols):
-            tid = pf.people[r].track_id
-            if g in last and last[g] != tid:
-                switches += 1
-            last[int(g)] = tid
-    return switches
-
-
 def _subset(frames: list[MultiViewFrame], names: list[str], drop: str | None = None, from_frame: int = 0
             ) -> list[MultiViewFrame]:
     """The frames seen by the cameras `names` only; `drop` is missing from frame `from_frame` on."""
@@ -145,8 +129,7 @@ def _metrics(out, capture, seconds: float, keep=None) -> dict:
     """Scores of PeopleFrames `out` against the capture, over the frames `keep` (default all)."""
     keep = range(len(out)) if keep is None else keep
     result = score([out[k] for k in keep], _Scored(capture, [capture.gt_keypoints[k] for k in keep]))
-    result.update(tracks=len({p.track_id for pf in out for p in pf.people}),
-                  id_switches=id_switches(out, capture.gt_keypoints), seconds=round(seconds, 2),
+    result.update(seconds=round(seconds, 2),  # tracks and ID switches from `score` (motmetrics)
                   nan_joints=int(sum(np.isnan(p.joints).any(-1).sum() for pf in out for p in pf.people)))
     return result
 

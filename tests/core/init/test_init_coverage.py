@@ -126,17 +126,3 @@ def test_a_close_group_of_four_keeps_four_tracks(model):
         rows, cols, err = match_people(pf.joints_array(), np.stack(group(pf.index)), threshold=0.5)
         assert len(pf) == 4 and len(rows) == 4 and err.max() < 0.05
         assert not any(np.isnan(p.joints).any() for p in pf.people)
-
-
-def test_id_switches_count_changes_of_matched_track():
-    from avatarpose_core.bench.init_synth import id_switches
-    from avatarpose_core.people import PeopleFrame, PersonPose
-
-    a, b = body25((-0.5, 0.0)), body25((0.5, 0.0))
-    def frame(f, ids):                                               # noqa: E306
-        return PeopleFrame(f, f, [PersonPose(t, np.zeros(10), np.zeros(3), np.zeros(69), np.zeros(3), X, "body25")
-                                  for t, X in zip(ids, (a, b))])
-    gt = [np.stack([a, b])] * 4
-    assert id_switches([frame(f, (0, 1)) for f in range(4)], gt) == 0
-    assert id_switches([frame(0, (0, 1)), frame(1, (0, 1)), frame(2, (1, 0)), frame(3, (1, 0))], gt) == 2
-    assert id_switches([frame(0, (0, 1)), PeopleFrame(1, 1, []), frame(2, (0, 2))], gt) == 1
