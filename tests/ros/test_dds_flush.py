@@ -36,6 +36,7 @@ def test_flush_waits_for_a_reliable_reader_and_gives_up_at_its_bound(loopback_en
         msg = store.types["avatarpose_msgs/msg/SMPLPersonArray"](header=make_header(123, "world", store), people=[])
         os.kill(listener.pid, signal.SIGSTOP)  # the reader can acknowledge nothing now
         try:
+            _wait_stopped(listener.pid)  # a signal is delivered when the process is next scheduled
             node.publish("/avatarpose/people", msg)
             t0 = time.monotonic()
             assert not node.flush(0.5)
@@ -49,3 +50,14 @@ def test_flush_waits_for_a_reliable_reader_and_gives_up_at_its_bound(loopback_en
         node.close()
         listener.kill()
         listener.wait(timeout=10)
+
+
+def _wait_stopped(pid: int, timeout: float = 10.0) -> None:
+    """Until the kernel reports `pid` stopped (state T in /proc/PID/stat)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with open(f"/proc/{pid}/stat") as fh:
+            if fh.read().rsplit(")", 1)[1].split()[0] in ("T", "t"):
+                return
+        time.sleep(0.01)
+    raise AssertionError(f"process {pid} did not stop within {timeout} s")
