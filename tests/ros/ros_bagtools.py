@@ -6,6 +6,7 @@ from pathlib import Path
 
 from avatarpose_core.rosmsg import BagReader, BagWriter
 from avatarpose_core.rosmsg.qos import qos_name_of
+from mcap_rewrite import rechunk_zstd  # noqa: F401  (re-exported for the ros tests)
 
 Edit = Callable[[str, int, object], Iterable[tuple[str, int, object]]]
 
@@ -65,25 +66,3 @@ def as_rep155_detector(drop=(), body_id=None) -> Edit:
                 yield body_topic(ns, body), stamp, keypoints_to_skeleton(
                     person, stamp, msg.header.frame_id, msg.image_width, msg.image_height)
     return edit
-
-
-def rechunk_zstd(mcap: Path) -> None:
-    """Rewrite an MCAP file with zstd-compressed chunks of 1 MiB (what `ros2 bag record` with the zstd
-    storage presets writes), records copied as they are."""
-    import io
-
-    from mcap.reader import make_reader
-    from mcap.writer import CompressionType, Writer
-
-    reader = make_reader(io.BytesIO(mcap.read_bytes()))
-    summary = reader.get_summary()
-    with mcap.open("wb") as fh:
-        writer = Writer(fh, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
-        writer.start(profile=reader.get_header().profile, library="avatarpose tests")
-        for schema in summary.schemas.values():
-            writer.register_schema(schema.name, schema.encoding, schema.data)
-        for channel in summary.channels.values():
-            writer.register_channel(channel.topic, channel.message_encoding, channel.schema_id, channel.metadata)
-        for _, channel, msg in reader.iter_messages(log_time_order=False):
-            writer.add_message(channel.id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
-        writer.finish()

@@ -6,6 +6,7 @@ from mcap.reader import make_reader
 
 from avatarpose_core.rosmsg import BagError, BagReader, BagWriter
 
+from mcap_rewrite import rechunk_zstd
 from rosmsg_samples import image_msg
 
 IMAGES = 12
@@ -75,29 +76,9 @@ def test_a_truncated_bag_counts_what_metadata_recorded_beyond_the_cut(store, tmp
         assert len(list(bag.messages())) == kept and bag.losses.total == 0 and bag.damage
 
 
-def _rechunk_zstd(mcap):
-    """Rewrite `mcap` with zstd-compressed chunks (as `ros2 bag record --storage-preset-profile zstd_fast`)."""
-    from mcap.writer import CompressionType, Writer
-
-    data = mcap.read_bytes()
-    import io
-    reader = make_reader(io.BytesIO(data))
-    summary = reader.get_summary()
-    with mcap.open("wb") as fh:
-        writer = Writer(fh, compression=CompressionType.ZSTD, chunk_size=1024 * 1024)
-        writer.start(profile=reader.get_header().profile, library="test")
-        for schema in summary.schemas.values():
-            writer.register_schema(schema.name, schema.encoding, schema.data)
-        for channel in summary.channels.values():
-            writer.register_channel(channel.topic, channel.message_encoding, channel.schema_id, channel.metadata)
-        for _, channel, msg in reader.iter_messages(log_time_order=False):
-            writer.add_message(channel.id, msg.log_time, msg.data, msg.publish_time, msg.sequence)
-        writer.finish()
-
-
 def test_past_a_chunk_that_does_not_decompress_the_rest_is_still_read(store, tmp_path):
     mcap = image_bag(store, tmp_path / "bag")
-    _rechunk_zstd(mcap)
+    rechunk_zstd(mcap)
     with mcap.open("rb") as fh:
         chunks = make_reader(fh).get_summary().chunk_indexes
     assert len(chunks) >= 3 and {c.compression for c in chunks} == {"zstd"}
