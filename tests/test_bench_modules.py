@@ -31,7 +31,8 @@ SMALLEST = {
                "--picture", "hug_clothed", "--out", "{tmp}", "--threads", "1"],
 }
 #: Benchmarks whose smallest configuration is their whole run, done by a test that pins its figures.
-RUN_ELSEWHERE = {"shelf": "tests/core/init/test_init_shelf.py"}
+RUN_ELSEWHERE = {"shelf": "tests/core/init/test_init_shelf.py",
+                 "shelf_ceiling": "tests/core/init/test_shelf_ceiling.py"}
 
 
 def test_every_benchmark_is_run_by_a_test():
