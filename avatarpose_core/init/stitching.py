@@ -169,7 +169,8 @@ def stitch_tracks(seq, config: StitchConfig = StitchConfig()):
     Args:
         seq: a `sequence.TrackedSequence` (tracks ordered by id).
     Returns:
-        a new TrackedSequence; where joined fragments overlap, each frame keeps the more confident one.
+        a new TrackedSequence; where joined fragments overlap, each frame keeps the more confident one
+        (its joints, confidence and per-joint support together).
     """
     T = len(seq.track_ids)
     frags = [_Fragment.of(seq.joints[t], seq.present[t], config) for t in range(T)]
@@ -187,16 +188,17 @@ def stitch_tracks(seq, config: StitchConfig = StitchConfig()):
             continue
         successor[a], predecessor[b] = b, a
         head[b] = a
-    keep_ids, joints, present, conf = [], [], [], []
+    support = seq.joint_confidence if seq.joint_confidence is not None else np.zeros(seq.joints.shape[:3])
+    keep_ids, joints, present, conf, joint_conf = [], [], [], [], []
     for t in range(T):
         if t in predecessor:
             continue
-        X, P, C = seq.joints[t].copy(), seq.present[t].copy(), seq.confidence[t].copy()
+        X, P, C, S = seq.joints[t].copy(), seq.present[t].copy(), seq.confidence[t].copy(), support[t].copy()
         u = t
         while u in successor:
             u = successor[u]
             take = seq.present[u] & (~P | (seq.confidence[u] > C))
-            X[take], P[take], C[take] = seq.joints[u][take], True, seq.confidence[u][take]
+            X[take], P[take], C[take], S[take] = seq.joints[u][take], True, seq.confidence[u][take], support[u][take]
         measured = P & np.isfinite(X).all(-1).any(-1)
         if measured.sum() < config.min_track_frames or not plausible_bones(
                 median_bones(bone_lengths(X[measured])), config):
@@ -205,8 +207,10 @@ def stitch_tracks(seq, config: StitchConfig = StitchConfig()):
         joints.append(X)
         present.append(P)
         conf.append(C)
+        joint_conf.append(S)
     F, J = seq.joints.shape[1:3]
     return type(seq)(np.array(keep_ids, dtype=np.int64),
                      np.stack(joints) if joints else np.zeros((0, F, J, 3)),
                      np.stack(present) if present else np.zeros((0, F), dtype=bool),
-                     np.stack(conf) if conf else np.zeros((0, F)))
+                     np.stack(conf) if conf else np.zeros((0, F)),
+                     np.stack(joint_conf) if joint_conf else np.zeros((0, F, J)))

@@ -113,6 +113,19 @@ def test_offline_stitching_joins_fragments_across_a_long_gap_and_only_those():
     np.testing.assert_allclose(out.joints[0, 250], a2[250])
 
 
+def test_stitched_fragments_keep_their_joints_support():
+    """The per-joint support (summed inlier detection scores) goes with the joints it rated: the SMPL fit
+    weighs joints by it, and a stitched track without it would weigh every joint as unmeasured."""
+    F = 120
+    first, later = fragment(F, range(0, 40), 0.0), fragment(F, range(80, 120), 0.0)
+    seq = sequence(first, later)
+    seq.joint_confidence = np.where(seq.present[..., None], np.array([2.5, 1.5])[:, None, None], 0.0) * np.ones(25)
+    out = stitch_tracks(seq, StitchConfig())
+    assert out.track_ids.tolist() == [0]
+    assert (out.joint_confidence[0, :40] == 2.5).all() and (out.joint_confidence[0, 80:] == 1.5).all()
+    assert (out.joint_confidence[0, 40:80] == 0).all()
+
+
 def test_offline_stitching_drops_short_and_implausible_tracks():
     F = 50
     good = fragment(F, range(0, 50), 0.0)
