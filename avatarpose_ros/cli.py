@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     cfg.add_argument("--cameras", type=_cameras, default=None, help="camera namespaces, comma-separated (cam0,cam1)")
     cfg.add_argument("--window", type=int, default=None, help="frames per processing window")
     cfg.add_argument("--stride", type=int, default=None, help="frames the window slides by")
-    cfg.add_argument("--offline", action="store_true", default=None, help="the whole bag as one window")
+    cfg.add_argument("--offline", action="store_true", default=None, help="the whole bag as one window (identities stitched over all of it)")
     cfg.add_argument("--slop", type=float, default=None, help="synchronisation slop, seconds")
     cfg.add_argument("--calibration", default=None, help="OpenCV intri.yml/extri.yml folder instead of camera_info+TF")
     cfg.add_argument("--keypoints-source", choices=("avatarpose", "hri"), default=None,

@@ -38,7 +38,8 @@ class RefinerConfig:
         people_in_topic: an upstream tracker's SMPLPersonArray, used instead of keypoints when set.
         calibration: an OpenCV intri.yml/extri.yml folder to use instead of camera_info + /tf_static.
         window: synchronised frames per processing window; stride: frames the window slides by (<= window).
-        offline: process a whole bag as one sequence (one window of every frame).
+        offline: process a whole bag as one sequence (one window of every frame); the init stage then joins
+            the fragments of one person over the whole bag under one id (`stitching.stitch_tracks`).
         slop: seconds within which messages of one frame must lie; queue_size: messages kept per input.
         work_queue: windows waiting for the worker; when full the oldest is dropped (counted, warned).
         camera_timeout: live, seconds (of stamps) after which a silent camera is dropped and the rest go on

@@ -72,6 +72,8 @@ class InitStage:
         self.config = config
         self._module = _initialiser_class()
         self._init_config = _init_config(self._module, config.preset)
+        if config.offline and hasattr(self._init_config, "stitch"):   # one window of the whole bag
+            self._init_config = dataclasses.replace(self._init_config, stitch=True)
         self._body_model = None
         self._initialiser = None
         self._done: dict[int, PeopleFrame] = {}  # frame index -> result, for overlapping windows

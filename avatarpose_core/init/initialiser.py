@@ -27,6 +27,7 @@ from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.fit2d import Fit2DConfig, fit_smpl_to_2d
 from avatarpose_core.init.sequence import TemporalConfig, clean_tracks, collect_tracks
 from avatarpose_core.init.smpl_fit import SMPLFitConfig, fit_smpl_to_joints
+from avatarpose_core.init.stitching import stitch_tracks
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 from avatarpose_core.people import PeopleFrame, PersonPose
 
@@ -58,6 +59,10 @@ class InitConfig:
     # comes back as a new cluster further off than with more views: one within this distance (mean joint
     # distance, m) joins the track instead of starting a duplicate (TrackerConfig.duplicate_distance).
     sparse_duplicate_distance: float = 0.35
+    # The window is a whole recording (the refiner's --offline): its fragments of one person are joined under
+    # one id (`stitching.stitch_tracks`, gaps up to `tracker.identity.max_gap` frames), not only those that
+    # the online re-finding caught (`online_frames`).
+    stitch: bool = False
 
 
 @contextmanager
@@ -177,8 +182,10 @@ class Initialiser:
             self.tracker.config = self._sparse_tracker if sum(len(v) > 0 for v in vs) <= 3 else self.config.tracker
             estimates.append(self.tracker.step(f.index, vs))
         # tentative tracks that the evidence did not confirm (clutter) are not people
-        seq = clean_tracks(collect_tracks(estimates, J, self.tracker.output_ids(frames[-1].index)),
-                           self.config.temporal, self.skeleton, self.bone_lengths)
+        seq = collect_tracks(estimates, J, self.tracker.output_ids(frames[-1].index))
+        if self.config.stitch:
+            seq = stitch_tracks(seq, self.config.tracker.identity)
+        seq = clean_tracks(seq, self.config.temporal, self.skeleton, self.bone_lengths)
         fits = self._fit(seq, views) if self.config.fit_smpl and len(seq.track_ids) else {}
         out = []
         for k, frame in enumerate(frames):

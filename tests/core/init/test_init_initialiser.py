@@ -1,4 +1,6 @@
 """Initialiser: windows of MultiViewFrames -> tracked PeopleFrames; bad input handled clearly."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -126,3 +128,21 @@ def test_coco17_stream_is_tracked_and_fitted(model):
     f = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float32)[None])
     posed = model(f(person.betas), f(person.global_orient), f(person.body_pose), f(person.transl)).joints[0]
     assert np.allclose(person.joints, posed.numpy(), atol=1e-5)
+
+
+def test_a_whole_recording_window_gives_a_person_lost_for_long_one_id():
+    """Person B is unseen for 70 frames, past the online re-finding (60): live it comes back under a new id;
+    a window of the whole recording (the refiner's --offline) stitches it back under its first id."""
+    cams = ring(4)
+    still = [body25((-0.8, 0.0), 0.0), body25((0.8, 0.0), np.pi)]
+    frames = [make_frame(cams, f, still if not 10 <= f < 80 else still[:1]) for f in range(100)]
+    config = InitConfig(fit_smpl=False, temporal=TemporalConfig(sigma=0.0))
+
+    def ids_of_b(stitch: bool) -> set[int]:
+        out = Initialiser({c.name: c for c in cams}, replace(config, stitch=stitch)).process_window(frames)
+        assert [len(p) for p in out] == [1 if 10 <= f < 80 else 2 for f in range(100)]
+        return {p.track_id for pf in out for p in pf.people if np.nanmean(p.joints[:, 0]) > 0}
+
+    assert len(ids_of_b(stitch=False)) == 2           # online: a new id after the gap
+    stitched = ids_of_b(stitch=True)
+    assert len(stitched) == 1                         # offline: one person, one id
