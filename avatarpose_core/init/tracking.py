@@ -3,7 +3,9 @@
 `MultiPersonTracker.step` runs one frame: tracks claim detections (association.claim_by_anchors), are
 triangulated, claim again from their fresh 3D skeleton, then the remaining detections are clustered into new
 people; a new cluster that lands on an existing person is merged into it rather than starting a track.
-Joints a track cannot triangulate this frame keep its last estimate for up to `hold_frames` frames.
+Joints a track cannot triangulate this frame keep its last estimate for up to `hold_frames` frames; a
+joint its views fix only partly (two nearly opposite cameras) takes the missing direction from the track
+(`prior_fusion`).
 
 Identity (`stitching.py`): a new track is tentative until the evidence confirms it (`confirmed_ids`; callers
 keep only confirmed tracks, `sequence.collect_tracks(..., keep=...)`), and a confirmed track that is lost is
@@ -19,6 +21,7 @@ import numpy as np
 
 from avatarpose_core.init.association import (
     AssociationConfig, Cluster, ViewGeometry, claim_by_anchors, cluster_free_people)
+from avatarpose_core.init.prior_fusion import PriorFusionConfig, fuse_track_prior
 from avatarpose_core.init.stitching import (
     StitchConfig, bone_lengths, bones_match, gap_distance, median_bones, plausible_bones, roots, stitch_radius,
     velocity)
@@ -38,6 +41,8 @@ class TrackerConfig:
     duplicate_distance: float = 0.20 # a new cluster this close (mean joint distance, m) to a track joins it
     max_people: int | None = None    # keep at most this many people per frame (the best supported)
     identity: StitchConfig = field(default_factory=StitchConfig)   # confirmation and re-finding lost tracks
+    # a track's joints fix what its views leave weak (opposite cameras): `prior_fusion`
+    prior_fusion: PriorFusionConfig = field(default_factory=PriorFusionConfig)
 
 
 @dataclass
@@ -98,6 +103,7 @@ class MultiPersonTracker:
         self.confirmed_ids: set[int] = set()
         self._next_id = 0
         self._detecting = 0
+        self._frame = 0
         self.start_frame: int | None = None  # the first frame stepped: the stream's start
 
     def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
@@ -118,11 +124,15 @@ class MultiPersonTracker:
                 w[c, :, v] = views[v][p, :, 2]
         geom, tcfg = self.geometry, self.config.triangulation
         prior = np.full((C, J, 3), np.nan)
+        age = np.full((C, J), np.nan)       # NaN: a tentative track, whose joints are no evidence yet
         for c, cluster in enumerate(clusters):
             if 0 <= cluster.track < len(self.tracks):
-                prior[c] = self.tracks[cluster.track].joints
-        prior = prior.reshape(-1, 3)
-        tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
+                track = self.tracks[cluster.track]
+                prior[c] = track.joints
+                if track.confirmed:
+                    age[c] = track.age + (self._frame - track.last_frame - 1)
+        prior, age = prior.reshape(-1, 3), age.reshape(-1)
+        tri = self._triangulate_points(uv.reshape(-1, V, 2), w.reshape(-1, V), prior, age)
         if candidates is not None and C:
             X = tri.points.reshape(C, J, 3)
             inl = tri.inliers.reshape(C, J, V)
@@ -146,8 +156,17 @@ class MultiPersonTracker:
                     w[:, :, v][fill] = rows_all[k[fill], 2]
                     changed = True
             if changed:
-                tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
+                tri = self._triangulate_points(uv.reshape(-1, V, 2), w.reshape(-1, V), prior, age)
         return tri.points.reshape(C, J, 3), tri.support.reshape(C, J), tri.inliers.reshape(C, J, V)
+
+    def _triangulate_points(self, uv: np.ndarray, w: np.ndarray, prior: np.ndarray, age: np.ndarray):
+        """`triangulate_robust`, then the prior's help where the views fix a point only partly (the priors of
+        confirmed tracks only: `age` NaN elsewhere)."""
+        geom, tcfg = self.geometry, self.config.triangulation
+        tri = triangulate_robust(geom.P, geom.focal, uv, w, tcfg, prior)
+        trusted = np.where(np.isfinite(age)[:, None], prior, np.nan)
+        return fuse_track_prior(geom.P, geom.focal, uv, w, tri, trusted, age, tcfg.inlier_threshold, tcfg.min_weight,
+                                self.config.prior_fusion, np.repeat(np.arange(len(uv) // self.num_joints), self.num_joints))
 
     def step(self, frame: int, views: list[np.ndarray],
              candidates: list[list[np.ndarray]] | None = None) -> list[PersonEstimate]:
@@ -162,6 +181,7 @@ class MultiPersonTracker:
             the people seen or held this frame, with persistent track ids.
         """
         cfg = self.config
+        self._frame = frame
         self.start_frame = frame if self.start_frame is None else self.start_frame
         self._detecting = sum(len(p) > 0 for p in views)     # views that detected anybody this frame
         taken = [np.zeros(len(p), dtype=bool) for p in views]
