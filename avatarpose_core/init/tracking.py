@@ -107,7 +107,7 @@ class MultiPersonTracker:
         self.start_frame: int | None = None  # the first frame stepped: the stream's start
 
     def _triangulate(self, clusters: list[Cluster], views: list[np.ndarray],
-                     candidates: list[list[np.ndarray]] | None = None):
+                     candidates: list[list[np.ndarray]] | None = None, fuse: bool = True):
         """Robust triangulation of every cluster: points (C, J, 3), support (C, J), inliers (C, J, V).
 
         With `candidates` (per view, per joint, (n, 3) rows (u, v, score) of all detections of that joint,
@@ -132,7 +132,7 @@ class MultiPersonTracker:
                 if track.confirmed:
                     age[c] = track.age + (self._frame - track.last_frame - 1)
         prior, age = prior.reshape(-1, 3), age.reshape(-1)
-        tri = self._triangulate_points(uv.reshape(-1, V, 2), w.reshape(-1, V), prior, age)
+        tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
         if candidates is not None and C:
             X = tri.points.reshape(C, J, 3)
             inl = tri.inliers.reshape(C, J, V)
@@ -156,17 +156,21 @@ class MultiPersonTracker:
                     w[:, :, v][fill] = rows_all[k[fill], 2]
                     changed = True
             if changed:
-                tri = self._triangulate_points(uv.reshape(-1, V, 2), w.reshape(-1, V), prior, age)
+                tri = triangulate_robust(geom.P, geom.focal, uv.reshape(-1, V, 2), w.reshape(-1, V), tcfg, prior)
+        if fuse:
+            tri = self._fuse_prior(uv.reshape(-1, V, 2), w.reshape(-1, V), tri, prior, age)
         return tri.points.reshape(C, J, 3), tri.support.reshape(C, J), tri.inliers.reshape(C, J, V)
 
-    def _triangulate_points(self, uv: np.ndarray, w: np.ndarray, prior: np.ndarray, age: np.ndarray):
-        """`triangulate_robust`, then the prior's help where the views fix a point only partly (the priors of
-        confirmed tracks only: `age` NaN elsewhere)."""
+    def _fuse_prior(self, uv: np.ndarray, w: np.ndarray, tri, prior: np.ndarray, age: np.ndarray):
+        """`tri` with the track's help where the views fix a point only partly (the priors of confirmed
+        tracks only: `age` NaN elsewhere)."""
+        if not np.isfinite(age).any():
+            return tri
         geom, tcfg = self.geometry, self.config.triangulation
-        tri = triangulate_robust(geom.P, geom.focal, uv, w, tcfg, prior)
         trusted = np.where(np.isfinite(age)[:, None], prior, np.nan)
-        return fuse_track_prior(geom.P, geom.focal, uv, w, tri, trusted, age, tcfg.inlier_threshold, tcfg.min_weight,
-                                self.config.prior_fusion, np.repeat(np.arange(len(uv) // self.num_joints), self.num_joints))
+        person = np.repeat(np.arange(len(uv) // self.num_joints), self.num_joints)
+        return fuse_track_prior(geom.P, geom.focal, uv, w, tri, trusted, age, tcfg.inlier_threshold,
+                                self.config.prior_fusion, person)
 
     def step(self, frame: int, views: list[np.ndarray],
              candidates: list[list[np.ndarray]] | None = None) -> list[PersonEstimate]:
@@ -190,7 +194,7 @@ class MultiPersonTracker:
             anchors = np.stack([t.anchor() for t in self.tracks])
             claim_by_anchors(self.geometry, views, anchors, taken, clusters, cfg.association,
                              np.arange(len(self.tracks)))
-            X, _, _ = self._triangulate(clusters, views)
+            X, _, _ = self._triangulate(clusters, views, fuse=False)     # only to claim again: no need
             fresh = np.where(np.isfinite(X), X, anchors)
             claim_by_anchors(self.geometry, views, fresh, taken, clusters, cfg.association,
                              np.arange(len(self.tracks)))

@@ -2,7 +2,7 @@
 import numpy as np
 
 from avatarpose_core.init.association import ViewGeometry
-from avatarpose_core.init.prior_fusion import PriorFusionConfig, fuse_track_prior
+from avatarpose_core.init.prior_fusion import PriorFusionConfig, fuse_track_prior, weakly_fixed
 from avatarpose_core.init.tracking import MultiPersonTracker, TrackerConfig
 from avatarpose_core.init.triangulation import TriangulationConfig, triangulate_robust
 
@@ -25,7 +25,14 @@ def two_opposite_views(X, rng, noise_px):
 def fused(uv, w, prior, age=None):
     tri = triangulate_robust(GEOM.P, GEOM.focal, uv, w, CFG, prior)
     age = np.zeros(len(uv)) if age is None else age
-    return tri, fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, prior, age, CFG.inlier_threshold, CFG.min_weight)
+    return tri, fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, prior, age, CFG.inlier_threshold)
+
+
+def test_weak_test_is_the_smallest_eigenvalue():
+    A = np.random.default_rng(4).normal(size=(2000, 3, 3))
+    H = A @ A.transpose(0, 2, 1)
+    for t in (0.05, 0.3, 1.0):
+        np.testing.assert_array_equal(weakly_fixed(H, t), np.linalg.eigvalsh(H)[:, 0] < t)
 
 
 def test_opposite_pair_and_prior_fix_the_depth_along_the_baseline():
@@ -64,7 +71,7 @@ def test_a_wrong_detection_the_pair_cannot_outvote_stays_near_or_is_dropped():
     tri, out = fused(uv, w, X + 0.02)
     assert np.linalg.norm(tri.points - X) > 1.0
     assert np.isnan(out.points).all() and not out.inliers.any() and out.support[0] == 0.0
-    off = fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, X, np.zeros(1), CFG.inlier_threshold, CFG.min_weight,
+    off = fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, X, np.zeros(1), CFG.inlier_threshold,
                            PriorFusionConfig(enabled=False))
     assert off is tri
 
