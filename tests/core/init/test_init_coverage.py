@@ -1,9 +1,7 @@
 """Every joint of every tracked person filled with a per-joint confidence; sparse rigs; close groups."""
 import numpy as np
 import pytest
-import torch
 
-from avatarpose_core.body import load_body_model
 from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.init.completion import FILLED_MAX, JOINT_CONFIDENCE, complete_track, standing_template
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
@@ -14,13 +12,6 @@ from .rig import body25, look_at_camera, observe, ring
 
 R_ARM = [3, 4]                    # BODY_25 R elbow, R wrist
 
-
-@pytest.fixture(scope="module")
-def model():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield load_body_model()
-    torch.set_num_threads(threads)
 
 
 def capture(cams, people_at, frames, noise=0.0, hide=None, seed=0):

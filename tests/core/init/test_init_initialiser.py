@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import torch
 
-from avatarpose_core.body import load_body_model
 from avatarpose_core.capture import MultiViewFrame, PersonKeypoints2D, ViewFrame
 from avatarpose_core.init.errors import InitError
 from avatarpose_core.init.initialiser import InitConfig, Initialiser
@@ -32,13 +31,6 @@ def make_frame(cams, index, people, drop=(), extra=None):
 def walkers(f):
     return [body25((-0.8 + 0.02 * f, 0.0), 0.0), body25((0.8, 0.3 - 0.02 * f), np.pi)]
 
-
-@pytest.fixture(scope="module")
-def model():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield load_body_model()
-    torch.set_num_threads(threads)
 
 
 def test_windows_keep_track_ids_and_shapes(model):

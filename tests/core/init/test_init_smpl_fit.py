@@ -1,6 +1,5 @@
 """SMPL fits to 3D joints and to 2D keypoints, on people generated with the body model itself."""
 import numpy as np
-import pytest
 import torch
 
 from avatarpose_core.body import load_body_model
@@ -10,13 +9,6 @@ from avatarpose_core.init.smpl_fit import SMPLFitConfig, fit_smpl_to_joints, kab
 
 from .rig import observe, ring, smpl_people
 
-
-@pytest.fixture(scope="module")
-def model():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)          # tiny batches: threading only costs on a shared 2-core machine
-    yield load_body_model()
-    torch.set_num_threads(threads)
 
 
 def test_keypoint_skinner_matches_mesh_regression(model):
