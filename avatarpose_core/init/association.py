@@ -10,6 +10,7 @@ members stays consistent. Errors are truncated per joint, so a few wrong joints 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -51,6 +52,16 @@ class ViewGeometry:
         """Unit world directions (..., 3) of undistorted pixels uv (..., 2) of view v."""
         d = np.concatenate([uv, np.ones_like(uv[..., :1])], -1) @ self.K_inv[v].T @ self.R[v]
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    @cached_property
+    def pixel_to_ray(self) -> np.ndarray:
+        """(V, 3, 3) R^T K^-1 of each view, computed once: (u, v, 1) -> world ray direction."""
+        return np.swapaxes(self.R, 1, 2) @ self.K_inv
+
+    def rays(self, uv: np.ndarray) -> np.ndarray:
+        """Unit world directions (..., V, 3) of undistorted pixels uv (..., V, 2) of every view; NaN where uv is."""
+        d = (self.pixel_to_ray @ np.concatenate([uv, np.ones_like(uv[..., :1])], -1)[..., None])[..., 0]
+        return d / np.sqrt((d * d).sum(-1, keepdims=True))
 
 
 @dataclass

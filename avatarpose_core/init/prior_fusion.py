@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from avatarpose_core.init.association import ViewGeometry
 from avatarpose_core.init.triangulation import Triangulation, metric_reprojection_error
 
 
@@ -43,25 +44,6 @@ class PriorFusionConfig:
     weak_sigma: float = 0.12     # directions the views fix worse than this take the prior
     prior_sigma: float = 0.04    # the prior measured in the last frame ...
     prior_growth: float = 0.04   # ... and this much more per frame it was not measured
-
-
-_CAMERAS: list = [None, None, None]        # the last P seen, its inverse 3x3 blocks and camera centres
-
-
-def _camera_arrays(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(V, 3, 3) inverses of P's 3x3 blocks and (V, 3) camera centres, kept for the last P (a tracker calls
-    with the same array every frame: recomputing them was a tenth of this module's time on Shelf)."""
-    if _CAMERAS[0] is not P:
-        _CAMERAS[:] = [P, np.linalg.inv(P[:, :, :3]), -np.linalg.solve(P[:, :, :3], P[:, :, 3:])[..., 0]]
-    return _CAMERAS[1], _CAMERAS[2]
-
-
-def ray_directions(P: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """(..., V, 3) unit world directions of the rays through undistorted pixels uv (..., V, 2) of cameras
-    with projection matrices P (V, 3, 4); NaN where uv is."""
-    h = np.concatenate([uv, np.ones_like(uv[..., :1])], -1)[..., None]
-    d = (_camera_arrays(P)[0] @ h)[..., 0]
-    return d / np.sqrt((d * d).sum(-1, keepdims=True))
 
 
 def view_information(dirs: np.ndarray, information: np.ndarray) -> np.ndarray:
@@ -115,14 +97,15 @@ def moved_with_body(prior: np.ndarray, points: np.ndarray, weak: np.ndarray, per
     return moved + np.where((count >= 3)[:, None], median, 0.0)[which]
 
 
-def fuse_track_prior(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.ndarray, tri: Triangulation,
+def fuse_track_prior(geometry: ViewGeometry, uv: np.ndarray, w: np.ndarray, tri: Triangulation,
                      prior: np.ndarray, prior_age: np.ndarray, inlier_threshold: float,
                      config: PriorFusionConfig = PriorFusionConfig(), person: np.ndarray | None = None
                      ) -> Triangulation:
     """`tri` (of `triangulate_robust` on the same P, uv, w) with weakly fixed points fused with their prior.
 
     Args:
-        P: (V, 3, 4) undistorted projection matrices; focal: (V,); uv: (N, V, 2); w: (N, V) confidences.
+        geometry: the cameras `tri` was triangulated with; uv: (N, V, 2) undistorted pixels; w: (N, V)
+            confidences.
         prior: (N, 3) expected positions (NaN: none); prior_age: (N,) frames since the prior was measured.
         inlier_threshold: the triangulation's (metres at the point).
         person: (N,) which person each point belongs to (their priors move with their well-fixed points).
@@ -136,7 +119,7 @@ def fuse_track_prior(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.nda
         return tri
     inl = tri.inliers[rows]                  # inlier views are valid: finite pixels and confidences
     w = np.where(inl, w[rows], 0.0) / config.view_sigma ** 2         # information across each ray (1 / m^2)
-    d = ray_directions(P, np.where(inl[..., None], uv[rows], 0.0))
+    d = geometry.rays(np.where(inl[..., None], uv[rows], 0.0))
     H = w.sum(-1)[:, None, None] * np.eye(3) - (w[..., None] * d).transpose(0, 2, 1) @ d
     weak = weakly_fixed(H, 1.0 / config.weak_sigma ** 2)
     if not weak.any():
@@ -145,9 +128,8 @@ def fuse_track_prior(P: np.ndarray, focal: np.ndarray, uv: np.ndarray, w: np.nda
     rows, inl = rows[weak], inl[weak]
     age = prior_age[rows]
     sigma = config.prior_sigma + config.prior_growth * np.maximum(np.where(np.isfinite(age), age, 0.0), 0.0)
-    centres = _camera_arrays(P)[1]
-    Xf = fuse(view_information(d[weak], w[weak]), centres, moved, sigma, config.weak_sigma)
-    e, depth = metric_reprojection_error(P, focal, Xf, uv[rows])
+    Xf = fuse(view_information(d[weak], w[weak]), geometry.centers, moved, sigma, config.weak_sigma)
+    e, depth = metric_reprojection_error(geometry.P, geometry.focal, Xf, uv[rows])
     agree = np.where(inl, (e < 1.5 * inlier_threshold) & (depth > 0), True).all(-1)
     X, inliers, err, sup = tri.points.copy(), tri.inliers.copy(), tri.error.copy(), tri.support.copy()
     r = rows[agree]

@@ -169,7 +169,7 @@ class MultiPersonTracker:
         geom, tcfg = self.geometry, self.config.triangulation
         trusted = np.where(np.isfinite(age)[:, None], prior, np.nan)
         person = np.repeat(np.arange(len(uv) // self.num_joints), self.num_joints)
-        return fuse_track_prior(geom.P, geom.focal, uv, w, tri, trusted, age, tcfg.inlier_threshold,
+        return fuse_track_prior(geom, uv, w, tri, trusted, age, tcfg.inlier_threshold,
                                 self.config.prior_fusion, person)
 
     def step(self, frame: int, views: list[np.ndarray],

@@ -25,7 +25,7 @@ def two_opposite_views(X, rng, noise_px):
 def fused(uv, w, prior, age=None):
     tri = triangulate_robust(GEOM.P, GEOM.focal, uv, w, CFG, prior)
     age = np.zeros(len(uv)) if age is None else age
-    return tri, fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, prior, age, CFG.inlier_threshold)
+    return tri, fuse_track_prior(GEOM, uv, w, tri, prior, age, CFG.inlier_threshold)
 
 
 def test_weak_test_is_the_smallest_eigenvalue():
@@ -71,7 +71,7 @@ def test_a_wrong_detection_the_pair_cannot_outvote_stays_near_or_is_dropped():
     tri, out = fused(uv, w, X + 0.02)
     assert np.linalg.norm(tri.points - X) > 1.0
     assert np.isnan(out.points).all() and not out.inliers.any() and out.support[0] == 0.0
-    off = fuse_track_prior(GEOM.P, GEOM.focal, uv, w, tri, X, np.zeros(1), CFG.inlier_threshold,
+    off = fuse_track_prior(GEOM, uv, w, tri, X, np.zeros(1), CFG.inlier_threshold,
                            PriorFusionConfig(enabled=False))
     assert off is tri
 
